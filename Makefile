@@ -1,0 +1,35 @@
+# `make demo` runs the quickstart; `make test` runs linter + type checker + tests.
+# Both create .venv on first use and reinstall only when pyproject.toml changes.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.goalrl-installed
+
+.PHONY: demo test lint typecheck pytest install clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	# torch first: the local CPU build, so pip does not resolve a multi-GB CUDA build.
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e ".[dev,dist,study]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/goalrl quickstart --out demo-output
+
+lint: $(STAMP)
+	$(BIN)/ruff check goalrl tests recipes bench
+
+typecheck: $(STAMP)
+	$(BIN)/mypy goalrl
+
+pytest: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+test: lint typecheck pytest
+
+clean:
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
