@@ -1,0 +1,14 @@
+"""Shared test setup: one thread for torch (2-core machine), seeded RNG fixture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
