@@ -81,7 +81,9 @@ def markdown(
     """A markdown table with one ``metric (ours)`` and ``metric (paper)`` column per metric."""
     metrics: list[str] = []
     for row in rows:
-        metrics += [m for m in [*row.ours, *row.paper] if m not in metrics]
+        for m in [*row.ours, *row.paper]:
+            if m not in metrics:
+                metrics.append(m)
     header = ["", *[f"{m} {who}" for m in metrics for who in ("(ours)", "(paper)")]]
     lines = [f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
