@@ -1,0 +1,5 @@
+"""Goal-conditioned batched TorchRL envs: gridworld navigation and target stacking."""
+
+from goalrl.envs.gridworld import GridNavigationEnv
+
+__all__ = ["GridNavigationEnv"]

@@ -1,0 +1,124 @@
+"""Goal-conditioned gridworld navigation (the paper's "Toy Example with Goal Integration").
+
+Each episode draws a random start and a different random goal on a ``size x size`` grid; the
+agent moves left/right/up/down one cell a step, a move off the grid leaves it in place, reaching
+the goal pays +1 and terminates the episode, and ``max_steps`` steps truncate it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Composite
+
+from goalrl.envs.base import GoalEnvBase, count_spec, flag_spec, grid_spec
+
+# (row, column) offsets of the actions, indexed by action value.
+MOVES = torch.tensor([[0, -1], [0, 1], [-1, 0], [1, 0]], dtype=torch.int64)
+STEPS_PER_CELL = 4  # default time limit: max_steps = STEPS_PER_CELL * size
+
+
+class GridNavigationEnv(GoalEnvBase):
+    """Batched navigation to a random goal on a ``size x size`` grid.
+
+    Args:
+        size: side of the square grid, >= 2 (the paper uses 5 and 7).
+        batch_size: ``[N]``, the number of envs stepped at once.
+        max_steps: time limit in steps (truncation); default ``4 * size``.
+        seed: seed of the env's generator (random when None).
+
+    Keys (N envs, H = W = size):
+        observation, achieved_goal: uint8 [N, H, W], one-hot of the agent cell.
+        desired_goal:               uint8 [N, H, W], one-hot of the goal cell.
+        action:                     int64 [N] in {0: left, 1: right, 2: up, 3: down}.
+        next/reward:                float32 [N, 1], 1.0 on reaching the goal, else 0.0.
+        next/done, terminated, truncated, is_success: bool [N, 1].
+        shortest_path:              int64 [N, 1], Manhattan distance start -> goal of the episode.
+        episode_steps:              int64 [N, 1], steps taken so far in the episode.
+    """
+
+    _action_names = ("left", "right", "up", "down")
+
+    def __init__(
+        self,
+        size: int = 5,
+        batch_size: int | Sequence[int] | torch.Size = (1,),
+        max_steps: int | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if size < 2:
+            raise ValueError(f"size must be >= 2 (start and goal must differ), got {size}")
+        super().__init__(batch_size, seed)
+        self.size = int(size)
+        self.max_steps = int(max_steps) if max_steps is not None else STEPS_PER_CELL * self.size
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        self.observation_spec = self._make_observation_spec()
+        n = self.n_envs
+        self.pos = torch.zeros(n, 2, dtype=torch.int64)
+        self.goal = torch.zeros(n, 2, dtype=torch.int64)
+        self.steps = torch.zeros(n, dtype=torch.int64)
+        self.shortest = torch.zeros(n, dtype=torch.int64)
+
+    def _make_observation_spec(self) -> Composite:
+        b, s = self.batch_size, self.size
+        return Composite(
+            observation=grid_spec(b, s, s),
+            achieved_goal=grid_spec(b, s, s),
+            desired_goal=grid_spec(b, s, s),
+            is_success=flag_spec(b),
+            shortest_path=count_spec(b),
+            episode_steps=count_spec(b),
+            shape=b,
+        )
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = self.reset_mask(tensordict)
+        k = int(mask.sum())
+        if k:
+            cells = self.size * self.size
+            start = self.randint(cells, k)
+            # goal uniform over the other cells: shift by 1 .. cells-1 (mod cells)
+            goal = (start + 1 + self.randint(cells - 1, k)) % cells
+            self.pos[mask] = torch.stack((start // self.size, start % self.size), dim=1)
+            self.goal[mask] = torch.stack((goal // self.size, goal % self.size), dim=1)
+            self.steps[mask] = 0
+            self.shortest[mask] = (self.pos[mask] - self.goal[mask]).abs().sum(dim=1)
+        success = torch.zeros(self.n_envs, dtype=torch.bool)
+        return self._observe(success)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self.read_action(tensordict)
+        self.pos = (self.pos + MOVES[action]).clamp_(0, self.size - 1)
+        self.steps += 1
+        success = (self.pos == self.goal).all(dim=1)
+        out = self._observe(success)
+        truncated = (self.steps >= self.max_steps) & ~success
+        out.set("reward", success.to(torch.float32).unsqueeze(1))
+        out.set("terminated", success.unsqueeze(1))
+        out.set("truncated", truncated.unsqueeze(1))
+        out.set("done", (success | truncated).unsqueeze(1))
+        return out
+
+    def _observe(self, success: torch.Tensor) -> TensorDict:
+        agent = self._one_hot(self.pos)
+        return TensorDict(
+            {
+                "observation": agent,
+                "achieved_goal": agent.clone(),
+                "desired_goal": self._one_hot(self.goal),
+                "is_success": success.unsqueeze(1),
+                "shortest_path": self.shortest.unsqueeze(1).clone(),
+                "episode_steps": self.steps.unsqueeze(1).clone(),
+            },
+            batch_size=self.batch_size,
+        )
+
+    def _one_hot(self, cell: torch.Tensor) -> torch.Tensor:
+        """uint8 [N, size, size] with a 1 at each env's (row, column) ``cell`` [N, 2]."""
+        flat = cell[:, 0] * self.size + cell[:, 1]
+        grid = torch.zeros(self.n_envs, self.size * self.size, dtype=torch.uint8)
+        grid.scatter_(1, flat.unsqueeze(1), 1)
+        return grid.view(self.n_envs, self.size, self.size)
