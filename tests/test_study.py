@@ -1,0 +1,122 @@
+"""Rating study: catalog loading, balanced per-subject samples, the SQLite store.
+
+``make_dataset`` builds a tiny dataset in the on-disk layout of DESIGN.md; the other study tests
+import it from here.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from goalrl.vision.study import Catalog, Study, StudyInputError, subject_sample
+from goalrl.vision.study_store import RatingStore
+
+GROUPS = ("4B-2D-Uni", "4B-3D-NonUni", "14B-3D-Uni")
+
+
+def make_dataset(root: Path, groups: tuple[str, ...] = GROUPS, per_group: int = 8,
+                 train_per_group: int = 2) -> Path:
+    """A dataset folder: ``per_group`` test and ``train_per_group`` train images per group.
+
+    Image ``k`` of a group is stable iff ``k`` is even. Ids are ``<group>-<split>-<k>``.
+    """
+    (root / "images").mkdir(parents=True)
+    (root / "masks").mkdir()
+    rows = []
+    for g_index, group in enumerate(groups):
+        for split, n in (("test", per_group), ("train", train_per_group)):
+            for k in range(n):
+                image_id = f"{group}-{split}-{k:03d}"
+                pixels = np.full((16, 16, 3), (40 * g_index, 7 * k, 100), dtype=np.uint8)
+                Image.fromarray(pixels).save(root / "images" / f"{image_id}.png")
+                Image.fromarray(pixels[..., 0] > 50).save(root / "masks" / f"{image_id}.png")
+                rows.append({"file_name": f"{image_id}.png", "id": image_id, "group": group,
+                             "split": split, "seed": k, "stable": k % 2 == 0,
+                             "max_displacement": 0.0 if k % 2 == 0 else 0.5})
+    lines = "\n".join(json.dumps(r) for r in rows) + "\n"
+    (root / "images" / "metadata.jsonl").write_text(lines)
+    (root / "metadata.json").write_text(json.dumps({"schema": 1, "seed": 0}))
+    return root
+
+
+def make_study(tmp_path: Path, **kwargs: object) -> Study:
+    catalog = Catalog.load(make_dataset(tmp_path / "data", **kwargs))  # type: ignore[arg-type]
+    return Study(catalog, RatingStore(tmp_path / "study.sqlite"))
+
+
+def test_catalog_keeps_only_the_test_split(tmp_path: Path) -> None:
+    catalog = Catalog.load(make_dataset(tmp_path / "data"))
+    assert catalog.groups() == sorted(GROUPS)
+    assert len(catalog.images) == 3 * 8
+    assert all("-test-" in i for i in catalog.images)
+    assert catalog.images["4B-2D-Uni-test-002"].stable is True
+
+
+def test_missing_dataset_folder_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="dataset folder not found: .*nowhere"):
+        Catalog.load(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="is not a goalrl dataset"):
+        Catalog.load(tmp_path / "empty")
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        ("{not json", "metadata.jsonl:1: not valid JSON"),
+        ('{"id": "a"}', "metadata.jsonl:1: a row needs the keys file_name, id, group, split"),
+        ('{"file_name": "../x.png", "id": "a", "group": "4B-2D-Uni", "split": "test", '
+         '"stable": true}', "metadata.jsonl:1: file_name '../x.png' is outside"),
+        ('{"file_name": "a.png", "id": "../a", "group": "4B-2D-Uni", "split": "test", '
+         '"stable": true}', "metadata.jsonl:1: bad image id '../a'"),
+    ],
+)
+def test_malformed_metadata_rows_are_rejected(tmp_path: Path, row: str, message: str) -> None:
+    (tmp_path / "images").mkdir()
+    (tmp_path / "images" / "metadata.jsonl").write_text(row + "\n")
+    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+        Catalog.load(tmp_path)
+
+
+def test_sample_is_balanced_deterministic_and_per_subject(tmp_path: Path) -> None:
+    catalog = Catalog.load(make_dataset(tmp_path / "data"))
+    alice = subject_sample(catalog, "alice")
+    assert alice == subject_sample(catalog, "alice")
+    assert len(alice) == len(set(alice)) == 6 * 3
+    assert {g: sum(catalog.images[i].group == g for i in alice) for g in GROUPS} == dict.fromkeys(
+        GROUPS, 6)
+    assert alice != subject_sample(catalog, "bob")
+    assert alice != subject_sample(catalog, "alice", seed=1)
+
+
+def test_small_groups_give_all_they_have(tmp_path: Path) -> None:
+    catalog = Catalog.load(make_dataset(tmp_path / "data", groups=("6B-2D-Uni",), per_group=4))
+    assert sorted(subject_sample(catalog, "x")) == sorted(catalog.images)
+
+
+def test_store_is_wal_and_keeps_ratings_across_reopen(tmp_path: Path) -> None:
+    store = RatingStore(tmp_path / "db" / "study.sqlite")
+    assert store.journal_mode() == "wal"
+    store.assign("s1", ["a", "b"])
+    assert store.assign("s1", ["c"]) == ["a", "b"]
+    store.add("s1", "a", 4, 1200)
+    again = RatingStore(tmp_path / "db" / "study.sqlite")
+    assert [(r.subject, r.image_id, r.rating, r.response_ms) for r in again.ratings()] == [
+        ("s1", "a", 4, 1200)]
+    with pytest.raises(StudyInputError, match="subject 's1' has already rated image 'a'"):
+        again.add("s1", "a", 2, None)
+
+
+def test_next_walks_the_sample_and_resumes(tmp_path: Path) -> None:
+    study = make_study(tmp_path)
+    first = study.next("alice")
+    assert (first["rated"], first["total"], first["done"]) == (0, 18, False)
+    after = study.rate({"subject": "alice", "image_id": first["image_id"], "rating": 5})["next"]
+    assert after["rated"] == 1 and after["image_id"] != first["image_id"]
+    reopened = Study(study.catalog, RatingStore(tmp_path / "study.sqlite"))
+    assert reopened.next("alice") == after
