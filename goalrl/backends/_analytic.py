@@ -1,0 +1,153 @@
+"""Analytic static stability of axis-aligned box structures: the support rule and a friction LP.
+
+* Support rule (exact for trees): when every block rests on exactly one body (block or ground) the
+  contact forces are statically determinate: the load through each contact is the weight of the
+  block and everything it carries, applied at their combined centre of mass, so the structure
+  stands iff that centre lies strictly inside each contact region.
+* Equilibrium LP (bridges, blocks on several supports, side contacts): is there a set of
+  non-negative contact forces inside linearised Coulomb friction cones, applied at the corners of
+  each contact region, that balances gravity on every block (forces and moments)? Solved as a
+  feasibility problem with scipy's HiGHS. Single-layer scenes use the exact planar reduction.
+
+docs/stability.md states where each is exact. Positions are scaled by the smallest block dimension
+and masses by the largest, so the LP is well conditioned at any scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from goalrl.backends._contacts import GROUND, Boxes, Contact
+
+FRICTION = 0.6  # Coulomb coefficient, as in the simulating backends
+EDGE_MARGIN = 1e-6  # relative: a centre of mass this close to a support edge counts as outside
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """stable, which rule decided ("support", "lp", "floating"), and blocks that fail (support)."""
+
+    stable: bool
+    rule: str
+    failing: tuple[int, ...] = ()
+
+
+def decide(boxes: Boxes, contacts: list[Contact], scale: float, planar: bool) -> Verdict:
+    """Static stability of ``boxes`` given their ``contacts``; the support rule first, LP if needed."""
+    n = len(boxes.mass)
+    vertical = [c for c in contacts if c.axis == 2]
+    supporters = np.bincount([c.b for c in vertical], minlength=n)
+    has_side = len(vertical) < len(contacts)
+    if (supporters == 0).any() and not has_side:
+        return Verdict(False, "floating", tuple(int(i) for i in np.flatnonzero(supporters == 0)))
+    if (supporters == 1).all():
+        failing = support_rule(boxes, vertical, scale)
+        if not failing:
+            return Verdict(True, "support")
+        if not has_side:
+            return Verdict(False, "support", failing)
+    return Verdict(equilibrium_lp(boxes, contacts, scale, planar), "lp")
+
+
+def support_rule(boxes: Boxes, vertical: list[Contact], scale: float) -> tuple[int, ...]:
+    """Blocks whose carried centre of mass lies outside their single support (empty: stands).
+
+    ``vertical`` must hold exactly one supporting contact per block.
+    """
+    below = {c.b: c for c in vertical}
+    mass = boxes.mass.copy()
+    moment = boxes.com * boxes.mass[:, None]
+    for i in np.argsort(-boxes.lo[:, 2], kind="stable"):
+        s = below[int(i)].a
+        if s != GROUND:
+            mass[s] += mass[i]
+            moment[s] += moment[i]
+    com = moment / mass[:, None]
+    m = EDGE_MARGIN * scale
+    return tuple(
+        i for i in range(len(mass))
+        if not _inside(com[i, :2], below[i].lo[:2] + m, below[i].hi[:2] - m)
+    )
+
+
+def equilibrium_lp(boxes: Boxes, contacts: list[Contact], scale: float, planar: bool) -> bool:
+    """True when frictional contact forces exist that hold every block in static equilibrium."""
+    dims = (0, 2) if planar else (0, 1, 2)
+    columns, points, owners = _generators(contacts, dims, EDGE_MARGIN * scale)
+    if not columns:
+        return False
+    a_eq = _equilibrium_matrix(boxes, dims, np.array(columns), np.array(points), owners, scale)
+    b_eq = np.zeros(a_eq.shape[0])
+    b_eq[len(dims) - 1 :: _rows_per_block(dims)] = boxes.mass / boxes.mass.max()
+    res = linprog(np.zeros(a_eq.shape[1]), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)
+
+
+def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    return bool((p > lo).all() and (p < hi).all())
+
+
+def _rows_per_block(dims: tuple[int, ...]) -> int:
+    return 3 if len(dims) == 2 else 6  # planar: fx, fz, moment; 3D: 3 forces, 3 moments
+
+
+def _generators(
+    contacts: list[Contact], dims: tuple[int, ...], margin: float
+) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple[int, int]]]:
+    """Friction-cone edge directions at every region corner: (direction, point, (a, b)) lists."""
+    cols, pts, owners = [], [], []
+    for c in contacts:
+        tangents = [k for k in dims if k != c.axis]
+        lo, hi = c.lo.copy(), c.hi.copy()
+        lo[tangents] += margin
+        hi[tangents] -= margin
+        if (lo[tangents] >= hi[tangents]).any():
+            continue
+        for corner in _corners(lo, hi, tangents):
+            for t in tangents:
+                for sign in (1.0, -1.0):
+                    d = np.zeros(3)
+                    d[c.axis], d[t] = 1.0, sign * FRICTION
+                    cols.append(d)
+                    pts.append(corner)
+                    owners.append((c.a, c.b))
+    return cols, pts, owners
+
+
+def _corners(lo: np.ndarray, hi: np.ndarray, tangents: list[int]) -> list[np.ndarray]:
+    out = [lo.copy()]
+    for t in tangents:
+        out = out + [_set(p, t, hi[t]) for p in out]
+    return out
+
+
+def _set(p: np.ndarray, k: int, value: float) -> np.ndarray:
+    q = p.copy()
+    q[k] = value
+    return q
+
+
+def _equilibrium_matrix(
+    boxes: Boxes, dims: tuple[int, ...], dirs: np.ndarray, pts: np.ndarray,
+    owners: list[tuple[int, int]], scale: float,
+) -> np.ndarray:
+    """Rows: per block, force balance along ``dims`` then moment balance (about its COM)."""
+    rows = _rows_per_block(dims)
+    a_eq = np.zeros((len(boxes.mass) * rows, len(dirs)))
+    for col, (d, p, (a, b)) in enumerate(zip(dirs, pts, owners, strict=True)):
+        for body, sign in ((b, 1.0), (a, -1.0)):
+            if body == GROUND:
+                continue
+            r = (p - boxes.com[body]) / scale
+            wrench = sign * np.concatenate([d[list(dims)], _moment(r, d, dims)])
+            a_eq[body * rows : (body + 1) * rows, col] = wrench
+    return a_eq
+
+
+def _moment(r: np.ndarray, d: np.ndarray, dims: tuple[int, ...]) -> np.ndarray:
+    if len(dims) == 2:
+        return np.array([r[2] * d[0] - r[0] * d[2]])  # about y
+    return np.cross(r, d)
