@@ -65,7 +65,7 @@ def find_contacts(boxes: Boxes, tol: float) -> list[Contact]:
     more than ``tol`` in both other directions. Ground contacts first, then pairs in index order."""
     lo, hi = boxes.lo, boxes.hi
     out = [
-        Contact(GROUND, i, 2, _with(lo[i], 2, 0.0), _with(hi[i], 2, 0.0))
+        Contact(GROUND, int(i), 2, _with(lo[i], 2, 0.0), _with(hi[i], 2, 0.0))
         for i in np.flatnonzero(np.abs(lo[:, 2]) <= tol)
     ]
     gap = lo[None, :, :] - hi[:, None, :]  # gap[i, j, k]: j's low face minus i's high face
