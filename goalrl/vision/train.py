@@ -1,0 +1,230 @@
+"""Fit the visual stability classifier: config -> seed -> data -> model -> loop -> checkpoint -> eval.
+
+``fit(TrainConfig(...))`` writes to RUN (``config.out``): ``model.pt`` (state dict, config, seed,
+goalrl version, history), ``config.json``, ``history.json``, ``learning_curve.png`` and
+``eval.json`` (test accuracy per group, see ``goalrl.vision.evaluate``). The reported model is the
+one after the last epoch: the test split never selects a checkpoint.
+
+Augmentation keeps the physics intact: a horizontal flip (gravity is symmetric about the vertical
+axis), a shift of a few pixels (a camera move) and, for RGB only, small brightness/contrast changes.
+No vertical flips or rotations: they would change which way is down.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from tqdm import tqdm
+
+from goalrl import __version__
+from goalrl.scene import atomic_write_bytes, atomic_write_text
+from goalrl.vision.evaluate import CHECKPOINT_NAME, accuracy_report, evaluate_run, predict_proba
+from goalrl.vision.loading import TensorSplit, load_split
+from goalrl.vision.models import GAPClassifier, count_parameters, make_model
+
+
+@dataclass
+class TrainConfig:
+    """Everything a training run depends on (stored in the checkpoint)."""
+
+    data: str
+    """dataset folder written by `goalrl data generate`"""
+    out: str
+    """run folder to write (model.pt, eval.json, learning_curve.png, ...)"""
+    model: str = "vgg"
+    """architecture: vgg | resnet"""
+    train_groups: list[str] | None = None
+    """scene groups to train on (None: all groups in the dataset)"""
+    test_groups: list[str] | None = None
+    """scene groups to test on (None: all groups in the dataset)"""
+    epochs: int = 20
+    """passes over the training split"""
+    batch_size: int = 64
+    """images per optimiser step"""
+    lr: float = 3e-3
+    """peak learning rate of AdamW (one-cycle schedule: warm-up then cosine decay)"""
+    weight_decay: float = 5e-4
+    """AdamW decoupled weight decay"""
+    image_size: int = 64
+    """images are resized to image_size x image_size pixels"""
+    masks: bool = False
+    """train on the foreground masks (1 channel) instead of RGB"""
+    augment: bool = True
+    """physics-preserving augmentation (flip, shift, brightness/contrast)"""
+    max_shift: int = 2
+    """largest augmentation shift in pixels"""
+    seed: int = 0
+    """seeds model init, shuffling and augmentation"""
+    threads: int = 1
+    """torch CPU threads (1 is fastest on a shared 2-core machine)"""
+    eval_every: int = 1
+    """evaluate the test split every this many epochs (learning curve only)"""
+    progress: bool = True
+    """show progress bars"""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """free-form provenance from the caller (e.g. the recipe and scale)"""
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Build from a dict; unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown TrainConfig keys: {unknown}")
+        return cls(**data)
+
+    def validate(self) -> None:
+        """Raise ValueError on out-of-range settings."""
+        for name in ("epochs", "batch_size", "image_size", "threads", "eval_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.image_size < 16:
+            raise ValueError(f"image_size must be >= 16 px, got {self.image_size}")
+        make_model(self.model)  # unknown model names fail here, before any data is loaded
+
+
+def augment(images: Tensor, gen: torch.Generator, masks: bool, max_shift: int) -> Tensor:
+    """Physics-preserving augmentation of uint8 ``[B, C, H, W]``; returns float in [0, 1]."""
+    x = images.float() / 255.0
+    b = x.shape[0]
+    flip = torch.rand(b, generator=gen) < 0.5
+    x[flip] = x[flip].flip(-1)
+    if max_shift > 0:
+        x = _random_shift(x, gen, max_shift)
+    if not masks:
+        brightness = (torch.rand(b, 1, 1, 1, generator=gen) - 0.5) * 0.2
+        contrast = 1.0 + (torch.rand(b, 1, 1, 1, generator=gen) - 0.5) * 0.2
+        mean = x.mean(dim=(1, 2, 3), keepdim=True)
+        x = ((x - mean) * contrast + mean + brightness).clamp(0.0, 1.0)
+    return x
+
+
+def _random_shift(x: Tensor, gen: torch.Generator, max_shift: int) -> Tensor:
+    """Shift each image by up to ``max_shift`` px in x and y (edge pixels repeated)."""
+    h, w = x.shape[-2:]
+    padded = F.pad(x, (max_shift,) * 4, mode="replicate")
+    offsets = torch.randint(0, 2 * max_shift + 1, (x.shape[0], 2), generator=gen)
+    return torch.stack(
+        [padded[i, :, dy : dy + h, dx : dx + w] for i, (dy, dx) in enumerate(offsets.tolist())]
+    )
+
+
+def train_epoch(
+    model: GAPClassifier,
+    opt: torch.optim.Optimizer,
+    sched: torch.optim.lr_scheduler.LRScheduler,
+    split: TensorSplit,
+    cfg: TrainConfig,
+    gen: torch.Generator,
+) -> tuple[float, float]:
+    """One pass over ``split`` in a seeded random order; returns (mean loss, accuracy)."""
+    model.train()
+    order = torch.randperm(len(split), generator=gen)
+    total_loss, total_correct = 0.0, 0
+    for start in range(0, len(split), cfg.batch_size):
+        idx = order[start : start + cfg.batch_size]
+        x = split.images[idx]
+        x = augment(x, gen, cfg.masks, cfg.max_shift) if cfg.augment else x.float() / 255.0
+        y = split.labels[idx]
+        logits = model(x)
+        loss = F.cross_entropy(logits, y)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        total_loss += float(loss) * len(idx)
+        total_correct += int((logits.argmax(1) == y).sum())
+    return total_loss / len(split), total_correct / len(split)
+
+
+def make_optimizer(
+    model: GAPClassifier, cfg: TrainConfig, steps: int
+) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LRScheduler]:
+    """AdamW with a one-cycle schedule over ``steps`` optimiser steps."""
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=cfg.lr, total_steps=max(steps, 1), pct_start=0.15
+    )
+    return opt, sched
+
+
+def fit(cfg: TrainConfig) -> dict[str, Any]:
+    """Train per ``cfg``, write the run folder, return the test evaluation (``eval.json``)."""
+    cfg.validate()
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    train = load_split(cfg.data, "train", cfg.train_groups, cfg.image_size, cfg.masks, cfg.progress)
+    test = load_split(cfg.data, "test", cfg.test_groups, cfg.image_size, cfg.masks, cfg.progress)
+    model = make_model(cfg.model, in_channels=1 if cfg.masks else 3)
+    steps_per_epoch = -(-len(train) // cfg.batch_size)
+    opt, sched = make_optimizer(model, cfg, cfg.epochs * steps_per_epoch)
+    history: list[dict[str, float]] = []
+    start = time.perf_counter()
+    bar = tqdm(range(1, cfg.epochs + 1), desc=f"train {cfg.model}", disable=not cfg.progress)
+    for epoch in bar:
+        loss, acc = train_epoch(model, opt, sched, train, cfg, gen)
+        row = {"epoch": epoch, "train_loss": loss, "train_accuracy": acc}
+        if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:
+            row["test_accuracy"] = accuracy_report(predict_proba(model, test.images), test)["accuracy"]
+        row["elapsed_s"] = time.perf_counter() - start
+        history.append(row)
+        bar.set_postfix(loss=f"{loss:.3f}", test=f"{row.get('test_accuracy', float('nan')):.3f}")
+    save_run(Path(cfg.out), model, cfg, history, n_train=len(train))
+    return evaluate_run(cfg.out, cfg.data, cfg.test_groups, progress=cfg.progress)
+
+
+def save_run(
+    run: Path, model: GAPClassifier, cfg: TrainConfig, history: list[dict[str, float]], n_train: int
+) -> None:
+    """Write model.pt, config.json, history.json and learning_curve.png into ``run`` atomically."""
+    ckpt = {
+        "state_dict": model.state_dict(),
+        "config": asdict(cfg),
+        "seed": cfg.seed,
+        "goalrl_version": __version__,
+        "n_parameters": count_parameters(model),
+        "n_train": n_train,
+        "history": history,
+        "class_names": ["unstable", "stable"],
+    }
+    buf = io.BytesIO()
+    torch.save(ckpt, buf)
+    atomic_write_bytes(run / CHECKPOINT_NAME, buf.getvalue())
+    atomic_write_text(run / "config.json", json.dumps(asdict(cfg), indent=2, sort_keys=True))
+    atomic_write_text(run / "history.json", json.dumps(history, indent=2))
+    plot_learning_curve(history, run / "learning_curve.png", title=f"{cfg.model} on {cfg.data}")
+
+
+def plot_learning_curve(history: list[dict[str, float]], path: Path, title: str) -> None:
+    """Train loss and train/test accuracy against epoch, saved as a PNG (written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [r["epoch"] for r in history]
+    fig, (ax_loss, ax_acc) = plt.subplots(1, 2, figsize=(9, 3.5))
+    ax_loss.plot(epochs, [r["train_loss"] for r in history], label="train loss")
+    ax_acc.plot(epochs, [r["train_accuracy"] for r in history], label="train (augmented)")
+    tested = [r for r in history if "test_accuracy" in r]
+    ax_acc.plot([r["epoch"] for r in tested], [r["test_accuracy"] for r in tested], "o-", label="test")
+    ax_loss.set_xlabel("epoch")
+    ax_acc.set_xlabel("epoch")
+    ax_acc.set_ylabel("accuracy")
+    for ax in (ax_loss, ax_acc):
+        ax.legend()
+        ax.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=9)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
