@@ -33,11 +33,14 @@ BLOCK_SIZE = (3.0, 1.0, 1.0)  # m: long side (x), depth (y), height (z): the pap
 NONUNI_SIGMA = 0.1  # standard deviation of the NonUni scale factor (dimensionless)
 NONUNI_DELTA = 0.2  # NonUni scale factors lie in [1 - delta, 1 + delta]
 YAW_TURN_PROB = 0.5  # 3D: probability that a block is turned 90 degrees about z
-DEPTH_SPREAD = 1.0  # m: 3D blocks' centres are offset uniformly in [-spread, spread] along y
-# m: half-width of the uniform horizontal offset of each new block around the tower axis, by block
-# count. Wider spreads give more overhangs (more collapses); taller towers get narrower spreads so
-# that a fair share of them still stands.
-OFFSET_SPREAD = {4: 1.5, 6: 1.3, 10: 1.0, 14: 0.9}
+# m: half-width of the uniform offset of each new block around the tower axis, along x (by depth
+# setting and block count) and along y (3D only, by block count). Wider spreads give more overhangs
+# and so more collapses; they are set so that a fair share of every group stands unaided.
+OFFSET_SPREAD = {
+    "2D": {4: 1.45, 6: 1.45, 10: 1.4, 14: 1.3},
+    "3D": {4: 0.6, 6: 0.55, 10: 0.5, 14: 0.45},
+}
+DEPTH_SPREAD = {4: 0.45, 6: 0.4, 10: 0.4, 14: 0.35}
 SUPPORT_EPS = 1e-9  # m: footprints must overlap by more than this for one block to rest on another
 
 
@@ -84,9 +87,11 @@ def sample_tower(group: str, rng: np.random.Generator) -> Scene:
 def _drop_block(spec: GroupSpec, placed: list[Block], rng: np.random.Generator) -> Block:
     size = _block_size(spec.uniform, rng)
     turned = spec.depth == "3D" and rng.random() < YAW_TURN_PROB
-    spread = OFFSET_SPREAD[spec.n_blocks]
+    spread = OFFSET_SPREAD[spec.depth][spec.n_blocks]
     x = float(rng.uniform(-spread, spread))
-    y = float(rng.uniform(-DEPTH_SPREAD, DEPTH_SPREAD)) if spec.depth == "3D" else 0.0
+    y = 0.0
+    if spec.depth == "3D":
+        y = float(rng.uniform(-DEPTH_SPREAD[spec.n_blocks], DEPTH_SPREAD[spec.n_blocks]))
     half = _half_extents(size, turned)
     z = _rest_height(x, y, half, placed)
     return Block((x, y, z + size[2] / 2), size, math.pi / 2 if turned else 0.0)
