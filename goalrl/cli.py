@@ -13,7 +13,9 @@ import sys
 from collections.abc import Sequence
 
 COMMAND_MODULES = [
+    "goalrl.vision.vision_cli",
     "goalrl.quickstart",
+    "goalrl.vision.study_cli",
 ]
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import io
 import json
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -29,66 +29,9 @@ from goalrl.scene import atomic_write_bytes, atomic_write_text
 from goalrl.vision.evaluate import CHECKPOINT_NAME, accuracy_report, evaluate_run, predict_proba
 from goalrl.vision.loading import TensorSplit, load_split
 from goalrl.vision.models import GAPClassifier, count_parameters, make_model
+from goalrl.vision.train_config import TrainConfig
 
-
-@dataclass
-class TrainConfig:
-    """Everything a training run depends on (stored in the checkpoint)."""
-
-    data: str
-    """dataset folder written by `goalrl data generate`"""
-    out: str
-    """run folder to write (model.pt, eval.json, learning_curve.png, ...)"""
-    model: str = "vgg"
-    """architecture: vgg | resnet"""
-    train_groups: list[str] | None = None
-    """scene groups to train on (None: all groups in the dataset)"""
-    test_groups: list[str] | None = None
-    """scene groups to test on (None: all groups in the dataset)"""
-    epochs: int = 20
-    """passes over the training split"""
-    batch_size: int = 64
-    """images per optimiser step"""
-    lr: float = 3e-3
-    """peak learning rate of AdamW (one-cycle schedule: warm-up then cosine decay)"""
-    weight_decay: float = 5e-4
-    """AdamW decoupled weight decay"""
-    image_size: int = 64
-    """images are resized to image_size x image_size pixels"""
-    masks: bool = False
-    """train on the foreground masks (1 channel) instead of RGB"""
-    augment: bool = True
-    """physics-preserving augmentation (flip, shift, brightness/contrast)"""
-    max_shift: int = 2
-    """largest augmentation shift in pixels"""
-    seed: int = 0
-    """seeds model init, shuffling and augmentation"""
-    threads: int = 1
-    """torch CPU threads (1 is fastest on a shared 2-core machine)"""
-    eval_every: int = 1
-    """evaluate the test split every this many epochs (learning curve only)"""
-    progress: bool = True
-    """show progress bars"""
-    extra: dict[str, Any] = field(default_factory=dict)
-    """free-form provenance from the caller (e.g. the recipe and scale)"""
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Build from a dict; unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown TrainConfig keys: {unknown}")
-        return cls(**data)
-
-    def validate(self) -> None:
-        """Raise ValueError on out-of-range settings."""
-        for name in ("epochs", "batch_size", "image_size", "threads", "eval_every"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.image_size < 16:
-            raise ValueError(f"image_size must be >= 16 px, got {self.image_size}")
-        make_model(self.model)  # unknown model names fail here, before any data is loaded
+__all__ = ["TrainConfig", "augment", "fit", "save_run", "train_epoch"]
 
 
 def augment(images: Tensor, gen: torch.Generator, masks: bool, max_shift: int) -> Tensor:
@@ -140,7 +83,7 @@ def train_epoch(
         loss.backward()
         opt.step()
         sched.step()
-        total_loss += float(loss) * len(idx)
+        total_loss += loss.item() * len(idx)
         total_correct += int((logits.argmax(1) == y).sum())
     return total_loss / len(split), total_correct / len(split)
 
