@@ -1,0 +1,58 @@
+"""Hindsight relabelling through TorchRL's ``HERReplayBuffer`` ('future' strategy).
+
+TorchRL 0.15's ``HERReplayBuffer`` relabels a fraction of each sampled batch at sample time: the
+desired goal becomes a goal achieved later in the same episode and the reward is recomputed by a
+``reward_fn``. Two choices make it fit the goalrl envs:
+
+* the goal is taken from ``("next", "achieved_goal")`` of the future transition (TorchRL's default
+  key ``achieved_goal`` is the state *before* that transition, so the last transition's outcome
+  could never become a goal);
+* episodes must be contiguous in the 1D storage, so the collector writes complete trajectories
+  (``replay_write_mode="trajectory"``); with a batched env, plain rollout writes interleave envs.
+
+``reward_fn`` recomputes the reward with the env's own ``compute_reward`` and, because reaching the
+goal ends an episode, also sets ``terminated`` (and ``done``) where the relabelled goal is reached, so
+the relabelled transition is not bootstrapped past its goal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import HERReplayBuffer, LazyTensorStorage
+
+from goalrl.agents.config import TrainConfig
+
+NEXT_ACHIEVED = ("next", "achieved_goal")
+
+
+def make_her_reward_fn(reward: str) -> Callable[[TensorDictBase], torch.Tensor]:
+    """A ``reward_fn`` for ``HERReplayBuffer`` over the env reward ``reward`` (sparse/overlap/distance)."""
+    from goalrl.envs.rewards import compute_reward
+
+    def reward_fn(td: TensorDictBase) -> torch.Tensor:
+        desired = td.get("desired_goal")
+        achieved, next_achieved = td.get("achieved_goal"), td.get(NEXT_ACHIEVED)
+        r = compute_reward(reward, achieved, next_achieved, desired)
+        reached = (next_achieved == desired).flatten(-2).all(-1, keepdim=True)
+        for key in (("next", "terminated"), ("next", "done")):
+            td.set_(key, td.get(key) | reached)
+        if ("next", "is_success") in td.keys(True):
+            td.set_(("next", "is_success"), reached)
+        return torch.as_tensor(r, dtype=torch.float32).reshape(reached.shape)
+
+    return reward_fn
+
+
+def make_her_buffer(cfg: TrainConfig, storage: LazyTensorStorage) -> HERReplayBuffer:
+    """``HERReplayBuffer`` with the 'future' strategy over ``storage``, goals from next/achieved_goal."""
+    return HERReplayBuffer(
+        make_her_reward_fn(cfg.reward),
+        her_ratio=cfg.her_ratio,
+        strategy="future",
+        achieved_goal_key=NEXT_ACHIEVED,
+        storage=storage,
+        batch_size=cfg.batch_size,
+    )

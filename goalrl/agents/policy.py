@@ -1,0 +1,61 @@
+"""Checkpoints of trained Q networks and ``load_policy`` for code that runs a trained agent.
+
+A run folder holds ``policy_best.pt`` (the best test epoch, as the paper reports) and
+``policy_final.pt`` (the last epoch). Each is a dict: ``config`` (TrainConfig as a dict),
+``grid_shape``, ``n_actions``, ``state_dict`` (of the ``QValueActor``) and ``epoch``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+from torchrl.modules import QValueActor
+
+from goalrl.agents.networks import make_qvalue_actor
+
+CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
+
+
+def save_checkpoint(
+    path: Path, actor: QValueActor, *, config: dict[str, Any], grid_shape: tuple[int, int],
+    n_actions: int, epoch: int,
+) -> None:
+    """Write a checkpoint atomically (temporary name, then rename)."""
+    payload = {
+        "config": config,
+        "grid_shape": list(grid_shape),
+        "n_actions": n_actions,
+        "state_dict": actor.state_dict(),
+        "epoch": epoch,
+    }
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_policy(run_dir: str | Path, which: str = "best") -> QValueActor:
+    """The greedy ``QValueActor`` of a run: ``policy(td)`` writes ``action`` (int64 ``[*B]``).
+
+    ``td`` needs ``observation`` (and ``desired_goal`` for GDQN) as grids ``[*B, H, W]``; the actor
+    also writes ``action_value`` ``[*B, A]`` and ``chosen_action_value`` ``[*B, 1]``.
+    ``which``: ``"best"`` (best test epoch) or ``"final"``.
+    """
+    if which not in CHECKPOINTS:
+        raise ValueError(f"unknown checkpoint {which!r}; choose best or final")
+    path = Path(run_dir) / CHECKPOINTS[which]
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    payload = torch.load(path, map_location="cpu", weights_only=False)
+    cfg = payload["config"]
+    actor = make_qvalue_actor(
+        tuple(payload["grid_shape"]),
+        int(payload["n_actions"]),
+        use_goal=cfg["agent"] == "gdqn",
+        arch=cfg["arch"],
+        hidden=int(cfg["hidden"]),
+    )
+    actor.load_state_dict(payload["state_dict"])
+    return actor.eval()
