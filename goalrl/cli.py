@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     "goalrl.vision.vision_cli",
     "goalrl.quickstart",
     "goalrl.vision.study_cli",
+    "goalrl.agents.cli",
 ]
 
 
