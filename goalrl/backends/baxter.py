@@ -43,10 +43,10 @@ JOINT_TOLERANCE = 1e-3  # rad: a waypoint is reached when every arm joint is thi
 SETTLE_STEPS_MAX = 2000  # steps: give up on a waypoint after this long (2 s)
 WAYPOINT_SPACING = 0.01  # m: Cartesian spacing of the waypoints of a straight-line move
 GRASP_FORCE = 2000.0  # N: the maximum force of the fixed grasp constraint
-CAMERA_EYE = (0.0, -1.3, 0.55)  # m, world: the fixed camera of the frame grabber
+CAMERA_EYE = (0.0, -0.75, 0.35)  # m, world: the fixed camera of the frame grabber
 CAMERA_TARGET = (0.0, 0.2, 0.15)  # m, world
 CAMERA_FOV = 50.0  # degrees, vertical
-TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
+TABLE_RGBA = (0.88, 0.88, 0.85, 1.0)  # light grey: blocks stand out
 
 Point = Sequence[float] | np.ndarray  # a world position (m), 3 numbers
 
@@ -104,6 +104,12 @@ class BaxterSim:
     def ee_position(self) -> np.ndarray:
         """World position (m) of the ``right_gripper`` frame, shape (3,)."""
         return self.ik.ee_position()
+
+    def ee_orientation(self) -> tuple[float, float, float, float]:
+        """World quaternion (x, y, z, w) of the ``right_gripper`` frame."""
+        state = p.getLinkState(self.robot, self.ee, computeForwardKinematics=True,
+                               physicsClientId=self.client)
+        return tuple(state[5])  # type: ignore[return-value]
 
     def block_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (N, 3) m and quaternions (N, 4) xyzw of the blocks, in the order added."""
@@ -186,6 +192,12 @@ class BaxterSim:
         if self.client >= 0:
             p.disconnect(physicsClientId=self.client)
             self.client = -1
+
+    def __enter__(self) -> BaxterSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone

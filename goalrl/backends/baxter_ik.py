@@ -15,6 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
+Numbers = Sequence[float] | np.ndarray
+
 # rad: a relaxed right-arm posture with the gripper in front of the robot (the null-space target)
 REST_POSE = {
     "right_s0": 0.08, "right_s1": -1.0, "right_e0": 1.19, "right_e1": 1.94,
@@ -46,19 +48,19 @@ class ArmIK:
         self.rest = [REST_POSE.get(n, 0.0) for n in self.names]
         self.arm = [k for k, n in enumerate(self.names) if n.startswith(ARM_PREFIX)]
 
-    def solve(self, xyz: Sequence[float]) -> dict[str, float]:
+    def solve(self, xyz: Numbers) -> dict[str, float]:
         """Right-arm joint angles (rad, by name) putting the end effector at ``xyz`` (m, world)."""
         saved = self._save()
         try:
             for k in range(NULL_SPACE_PASSES + PLAIN_PASSES):
                 q = self._pass(xyz, with_limits=k < NULL_SPACE_PASSES)
                 self.set_positions(np.clip(q, self.lower, self.upper))
-            q = np.array(self.positions())
+            solved = self.positions()
         finally:
             self._restore(saved)
-        return {self.names[k]: float(q[k]) for k in self.arm}
+        return {self.names[k]: float(solved[k]) for k in self.arm}
 
-    def error(self, xyz: Sequence[float]) -> float:
+    def error(self, xyz: Numbers) -> float:
         """Distance (m) between the solved end-effector position and ``xyz`` (kinematics only)."""
         saved = self._save()
         try:
@@ -78,12 +80,12 @@ class ArmIK:
         """Current value of every movable joint, in ``self.names`` order."""
         return [s[0] for s in p.getJointStates(self.robot, self.ids, physicsClientId=self.client)]
 
-    def set_positions(self, q: Sequence[float]) -> None:
+    def set_positions(self, q: Numbers) -> None:
         """Teleport every movable joint to ``q`` (zero velocity); for IK and the initial pose."""
         for i, v in zip(self.ids, q, strict=True):
             p.resetJointState(self.robot, i, float(v), physicsClientId=self.client)
 
-    def _pass(self, xyz: Sequence[float], with_limits: bool) -> list[float]:
+    def _pass(self, xyz: Numbers, with_limits: bool) -> list[float]:
         kwargs: dict[str, object] = {}
         if with_limits:
             kwargs = {"lowerLimits": list(self.lower), "upperLimits": list(self.upper),

@@ -94,8 +94,8 @@ class StepLog:
 class EpisodeResult:
     """Outcome of an executed episode.
 
-    intended: the target built exactly (Scene of the plans' last cells). placed: block centres
-    (N, 3) m when the last block had been released; final: after ``check_seconds`` of physics.
+    intended: the target built exactly (Scene of the plans' last cells). placed: each block's
+    centre (N, 3) m at the moment it was released; final: after ``check_seconds`` of physics.
     errors: |final - intended| per block (m); settle: |final - placed| per block (m).
     built: every error <= tau; stable: every settle displacement <= tau (the paper's label).
     """
@@ -137,11 +137,10 @@ def execute_stacking_episode(
     _validate(plans, layout)
     intended = Scene(tuple(layout.block(pl.orientation, pl.path[-1]) for pl in plans))
     logs: list[StepLog] = []
-    for k, plan in enumerate(plans):
-        _place_one(sim, plan, layout, k, logs, frame_every)
+    placed = np.array([_place_one(sim, plan, layout, k, logs, frame_every)
+                       for k, plan in enumerate(plans)])
     top = layout.rows * layout.cell + PARK_HEIGHT
     sim.move_to((*sim.ee_position()[:2], top))
-    placed, _ = sim.block_poses()
     sim.step(round(check_seconds * HZ))
     final, _ = sim.block_poses()
     _log(sim, logs, "checked", len(plans) - 1, None, frame_every is not None)
@@ -153,7 +152,8 @@ def execute_stacking_episode(
 
 
 def _place_one(sim: BaxterSim, plan: BlockPlan, layout: StackingLayout, k: int,
-               logs: list[StepLog], frame_every: int | None) -> None:
+               logs: list[StepLog], frame_every: int | None) -> np.ndarray:
+    """Spawn, carry and release block ``k``; return its centre (3,) m at the release."""
     blocks = [layout.block(plan.orientation, c) for c in plan.path]
     grasp = [np.array(b.center) + (0.0, 0.0, b.size[2] / 2) for b in blocks]
     travel = layout.rows * layout.cell + CLEARANCE
@@ -166,10 +166,12 @@ def _place_one(sim: BaxterSim, plan: BlockPlan, layout: StackingLayout, k: int,
         sim.move_to(xyz)
         _log(sim, logs, "move", k, cell, _due(frame_every, len(logs)))
     _lower_until_contact(sim, grasp[-1])
+    released = sim.block_poses()[0][k]
     sim.release()
     sim.step(round(RELEASE_SETTLE * HZ))
     _log(sim, logs, "release", k, plan.path[-1], _due(frame_every, len(logs)))
     sim.move_to(sim.ee_position() + (0.0, 0.0, RETREAT))
+    return released
 
 
 def _lower_until_contact(sim: BaxterSim, xyz: np.ndarray) -> None:

@@ -1,0 +1,88 @@
+"""Baxter in pybullet: loading, IK accuracy, and scripted target-stacking episodes under physics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from goalrl.backends.baxter import RIGHT_ARM, BaxterSim
+from goalrl.backends.baxter_stacking import (
+    BlockPlan,
+    StackingLayout,
+    execute_stacking_episode,
+    path_from_moves,
+)
+
+IK_TOLERANCE = 0.002  # m: controlled end-effector error after a move (measured ~0.5 mm)
+KINEMATIC_TOLERANCE = 1e-4  # m: IK solution error before control (measured ~0.01 mm)
+LAYOUT = StackingLayout()
+
+
+@pytest.fixture(scope="module")
+def sim():
+    s = BaxterSim()
+    yield s
+    s.close()
+
+
+def test_baxter_loads_with_named_joints(sim):
+    assert len(sim.joints) == 56
+    assert "right_gripper" in sim.links
+    assert set(RIGHT_ARM) <= set(sim.joint_positions())
+
+
+def _grid_corners() -> list[tuple[float, float, float]]:
+    x = LAYOUT.columns * LAYOUT.cell / 2
+    top = LAYOUT.rows * LAYOUT.cell
+    return [(-x, 0.0, LAYOUT.cell), (x, 0.0, LAYOUT.cell), (-x, 0.0, top), (x, 0.0, top),
+            (0.0, 0.0, top / 2)]
+
+
+@pytest.mark.parametrize("xyz", _grid_corners())
+def test_ik_reaches_the_corners_of_the_grid(sim, xyz):
+    assert sim.ik.error(xyz) < KINEMATIC_TOLERANCE
+    assert sim.reach(xyz) < IK_TOLERANCE
+    z_axis = Rotation.from_quat(sim.ee_orientation()).apply((0.0, 0.0, 1.0))
+    assert z_axis[2] < -0.999  # the gripper points down
+
+
+def test_frame_grabber_sees_the_robot(sim):
+    frame = sim.grab_frame(64, 48)
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
+    assert frame.std() > 10
+
+
+def test_path_from_moves_and_bad_paths():
+    assert path_from_moves((3, 4), ["left", "down", "right"]) == ((3, 4), (2, 4), (2, 3), (3, 3))
+    with pytest.raises(ValueError, match="unknown move"):
+        path_from_moves((0, 0), ["up"])
+    with pytest.raises(ValueError, match="leaves the"):
+        LAYOUT.check("lying", (11, 0))
+
+
+def test_bad_plan_is_refused_before_anything_moves(sim):
+    with pytest.raises(ValueError, match="not a left, right or down move"):
+        execute_stacking_episode(sim, [BlockPlan("lying", ((5, 3), (5, 4)))])
+
+
+def test_two_lying_blocks_stacked_centred_are_built_and_stand():
+    with BaxterSim() as s:
+        plans = [BlockPlan("lying", path_from_moves((3, 3), ["right"] * 2 + ["down"] * 3)),
+                 BlockPlan("lying", path_from_moves((7, 3), ["left"] * 2 + ["down"] * 2))]
+        r = execute_stacking_episode(s, plans, frame_every=4)
+    np.testing.assert_allclose(r.intended.centers[:, 2], [0.015, 0.045])
+    assert r.built and r.stable, (r.errors, r.settle)
+    assert r.errors.max() < r.tau
+    assert [lg.event for lg in r.logs].count("release") == 2
+    assert all(set(RIGHT_ARM) <= set(lg.joints) for lg in r.logs)
+    assert any(lg.frame is not None for lg in r.logs)
+
+
+def test_overhanging_block_is_placed_but_falls():
+    with BaxterSim() as s:
+        plans = [BlockPlan("lying", path_from_moves((2, 2), ["down"] * 2)),
+                 BlockPlan("lying", path_from_moves((6, 2), ["down"]))]  # 4 of 5 cells overhang
+        r = execute_stacking_episode(s, plans)
+    assert not r.stable and not r.built
+    assert r.settle[1] > r.tau and r.settle[0] < r.tau
