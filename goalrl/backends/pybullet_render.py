@@ -1,0 +1,136 @@
+"""All pybullet rendering calls: TinyRenderer (CPU, deterministic) in a DIRECT client.
+
+The scene's bodies are built with ``goalrl.backends.pybullet3d.load_scene`` so the picture shows
+exactly what the stability check simulates. Everything engine-free (camera placement, textures,
+PNG files) lives in ``goalrl.vision.render``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from PIL import Image
+
+from goalrl.backends.pybullet3d import load_scene
+from goalrl.scene import Scene
+
+LIGHT_DIRECTION = (-0.6, -1.0, 1.6)  # from the scene towards the light: front-left, above
+LIGHT_COLOR = (1.0, 1.0, 1.0)
+LIGHT_DISTANCE = 30.0  # m: distance of the (directional) light used for shadows
+SHADOWS = 0  # TinyRenderer's shadow map gives moire "acne" on the ground at our scale: off
+LIGHT_AMBIENT = 0.55  # TinyRenderer lighting coefficients (dimensionless)
+LIGHT_DIFFUSE = 0.45
+LIGHT_SPECULAR = 0.05
+BLOCK_RGBA_TEXTURED = (1.0, 1.0, 1.0, 1.0)  # white: the texture carries the wood colour
+GROUND_RGBA = (0.80, 0.80, 0.78, 1.0)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A pinhole camera: eye and target (m, world), vertical field of view (deg), image size (px)."""
+
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    fov_deg: float
+    width: int
+    height: int
+    near: float
+    far: float
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered frame: ``rgb`` uint8 (H, W, 3) and ``mask`` bool (H, W), True on blocks."""
+
+    rgb: np.ndarray
+    mask: np.ndarray
+
+
+class TinyRendererClient:
+    """A DIRECT pybullet client that draws scenes with TinyRenderer; one per process.
+
+    ``texture`` (uint8 (h, w, 3)) is put on every block; None draws plain coloured blocks.
+    """
+
+    def __init__(self, texture: np.ndarray | None = None) -> None:
+        self.client = p.connect(p.DIRECT)
+        self._texture_path: str | None = None
+        if texture is not None:
+            self._texture_path = _write_texture_file(texture)
+
+    def draw(
+        self,
+        scene: Scene,
+        camera: CameraSpec,
+        poses: tuple[np.ndarray, np.ndarray] | None = None,
+        with_mask: bool = True,
+    ) -> Frame:
+        """Render ``scene`` (or its blocks moved to ``poses`` = centres (N, 3), quats (N, 4) xyzw)."""
+        bodies = self._build(scene)
+        if poses is not None:
+            for body, c, q in zip(bodies, poses[0], poses[1], strict=True):
+                p.resetBasePositionAndOrientation(body, c.tolist(), q.tolist(), physicsClientId=self.client)
+        return self._capture(camera, bodies, with_mask)
+
+    def _build(self, scene: Scene) -> list[int]:
+        p.resetSimulation(physicsClientId=self.client)
+        bodies = load_scene(self.client, scene, visual=True)
+        p.changeVisualShape(0, -1, rgbaColor=GROUND_RGBA, physicsClientId=self.client)
+        if self._texture_path is not None:
+            tex = p.loadTexture(self._texture_path, physicsClientId=self.client)
+            for body in bodies:
+                p.changeVisualShape(
+                    body, -1, textureUniqueId=tex, rgbaColor=BLOCK_RGBA_TEXTURED,
+                    physicsClientId=self.client,
+                )
+        return bodies
+
+    def _capture(self, camera: CameraSpec, bodies: list[int], with_mask: bool) -> Frame:
+        view = p.computeViewMatrix(camera.eye, camera.target, camera.up, physicsClientId=self.client)
+        aspect = camera.width / camera.height
+        proj = p.computeProjectionMatrixFOV(
+            camera.fov_deg, aspect, camera.near, camera.far, physicsClientId=self.client
+        )
+        flags = 0 if with_mask else p.ER_NO_SEGMENTATION_MASK
+        _, _, rgba, _, seg = p.getCameraImage(
+            camera.width, camera.height, view, proj,
+            lightDirection=LIGHT_DIRECTION, lightColor=LIGHT_COLOR, lightDistance=LIGHT_DISTANCE,
+            shadow=SHADOWS, lightAmbientCoeff=LIGHT_AMBIENT, lightDiffuseCoeff=LIGHT_DIFFUSE,
+            lightSpecularCoeff=LIGHT_SPECULAR, renderer=p.ER_TINY_RENDERER, flags=flags,
+            physicsClientId=self.client,
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[..., :3]
+        mask = np.zeros((camera.height, camera.width), dtype=bool)
+        if with_mask:
+            seg = np.asarray(seg, dtype=np.int64).reshape(camera.height, camera.width)
+            mask = np.isin(seg & 0xFFFFFF, np.array(bodies))  # low 24 bits: the body id
+        return Frame(np.ascontiguousarray(rgb), mask)
+
+    def close(self) -> None:
+        """Disconnect and delete the texture file (idempotent)."""
+        if self.client >= 0:
+            p.disconnect(physicsClientId=self.client)
+            self.client = -1
+        if self._texture_path is not None and os.path.exists(self._texture_path):
+            os.unlink(self._texture_path)
+        self._texture_path = None
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone
+            self.close()
+
+
+def _write_texture_file(texture: np.ndarray) -> str:
+    """pybullet loads textures from files only: write a PNG to a private temporary file."""
+    if texture.dtype != np.uint8 or texture.ndim != 3 or texture.shape[2] != 3:
+        raise ValueError(f"texture must be uint8 (h, w, 3), got {texture.dtype} {texture.shape}")
+    fd, path = tempfile.mkstemp(prefix="goalrl-wood-", suffix=".png")
+    with os.fdopen(fd, "wb") as fh:
+        Image.fromarray(texture).save(fh, format="PNG")
+    return path
