@@ -24,12 +24,17 @@ function setBusy(busy) {
   document.body.classList.toggle("busy", busy);
 }
 
-function render(item) {
-  state.item = item;
+function showProgress(item) {
   $("progress-text").textContent = `${Math.min(item.rated + 1, item.total)} / ${item.total}`;
   $("progress-bar").max = item.total;
   $("progress-bar").value = item.rated;
+}
+
+// The progress moves on, and keys and clicks count again, once the next image is on screen.
+function render(item) {
+  state.item = item;
   if (item.done) {
+    showProgress(item);
     $("done-count").textContent = String(item.total);
     show("done");
     setBusy(false);
@@ -37,7 +42,7 @@ function render(item) {
   }
   show("rate");
   const img = $("tower");
-  img.onload = () => { state.shownAt = performance.now(); setBusy(false); };
+  img.onload = () => { showProgress(item); state.shownAt = performance.now(); setBusy(false); };
   img.onerror = () => showError("Could not load the image; reload the page to try again.");
   img.dataset.imageId = item.image_id;
   img.src = item.image_url;
