@@ -108,12 +108,18 @@ def load_split(
     image_size: int,
     masks: bool,
     progress: bool = True,
+    per_group: int | None = None,
 ) -> TensorSplit:
-    """Load every image of ``split`` ("train" | "test") in ``groups`` into a ``TensorSplit``."""
+    """Load the images of ``split`` ("train" | "test") in ``groups`` into a ``TensorSplit``.
+
+    ``per_group``: keep only the first this many rows (in index order) of each group.
+    """
     if split not in ("train", "test"):
         raise ValueError(f"split must be 'train' or 'test', got {split!r}")
     data_dir = Path(data_dir)
     rows = select_rows(read_index(data_dir), split, groups)
+    if per_group is not None:
+        rows = _first_per_group(rows, per_group)
     if not rows:
         raise ValueError(f"no {split} images in {data_dir} for groups {groups}")
     channels = 1 if masks else 3
@@ -122,3 +128,14 @@ def load_split(
         images[i] = torch.from_numpy(load_image(image_path(data_dir, row, masks), image_size, masks))
     labels = torch.tensor([int(bool(r["stable"])) for r in rows], dtype=torch.long)
     return TensorSplit(images, labels, [r["group"] for r in rows], [str(r["id"]) for r in rows], rows)
+
+
+def _first_per_group(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
+    """The first ``n`` rows of each group, keeping index order."""
+    seen: dict[str, int] = {}
+    kept = []
+    for row in rows:
+        if seen.get(row["group"], 0) < n:
+            seen[row["group"]] = seen.get(row["group"], 0) + 1
+            kept.append(row)
+    return kept

@@ -26,12 +26,22 @@ from tqdm import tqdm
 
 from goalrl import __version__
 from goalrl.scene import atomic_write_bytes, atomic_write_text
-from goalrl.vision.evaluate import CHECKPOINT_NAME, accuracy_report, evaluate_run, predict_proba
+from goalrl.vision.evaluate import (
+    CHECKPOINT_NAME,
+    accuracy_report,
+    evaluate_run,
+    load_model,
+    predict_images,
+    predict_proba,
+)
 from goalrl.vision.loading import TensorSplit, load_split
 from goalrl.vision.models import GAPClassifier, count_parameters, make_model
 from goalrl.vision.train_config import TrainConfig
 
-__all__ = ["TrainConfig", "augment", "fit", "save_run", "train_epoch"]
+# load_model / predict_images live in goalrl.vision.evaluate; re-exported for callers of this module.
+__all__ = [
+    "TrainConfig", "augment", "fit", "load_model", "predict_images", "save_run", "train_epoch",
+]
 
 
 def augment(images: Tensor, gen: torch.Generator, masks: bool, max_shift: int) -> Tensor:
@@ -105,7 +115,10 @@ def fit(cfg: TrainConfig) -> dict[str, Any]:
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
-    train = load_split(cfg.data, "train", cfg.train_groups, cfg.image_size, cfg.masks, cfg.progress)
+    train = load_split(
+        cfg.data, "train", cfg.train_groups, cfg.image_size, cfg.masks, cfg.progress,
+        per_group=cfg.train_per_group,
+    )
     test = load_split(cfg.data, "test", cfg.test_groups, cfg.image_size, cfg.masks, cfg.progress)
     model = make_model(cfg.model, in_channels=1 if cfg.masks else 3)
     steps_per_epoch = -(-len(train) // cfg.batch_size)

@@ -20,6 +20,8 @@ class TrainConfig:
     """scene groups to train on (None: all groups in the dataset)"""
     test_groups: list[str] | None = None
     """scene groups to test on (None: all groups in the dataset)"""
+    train_per_group: int | None = None
+    """use only the first this many training scenes of each group (None: all)"""
     epochs: int = 20
     """passes over the training split"""
     batch_size: int = 64
@@ -58,6 +60,8 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise ValueError on out-of-range settings."""
+        if self.train_per_group is not None and self.train_per_group < 1:
+            raise ValueError(f"train_per_group must be >= 1, got {self.train_per_group}")
         for name in ("epochs", "batch_size", "image_size", "threads", "eval_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

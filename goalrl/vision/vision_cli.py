@@ -36,6 +36,7 @@ def _register_train(sub: Any) -> None:
     p.add_argument("--test-groups", default=None, help="comma-separated groups, or all (default)")
     p.add_argument("--model", default=d.model, choices=["vgg", "resnet"])
     p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--train-per-group", type=int, default=None, help="cap training scenes/group")
     p.add_argument("--batch-size", type=int, default=d.batch_size)
     p.add_argument("--lr", type=float, default=d.lr, help="peak AdamW learning rate")
     p.add_argument("--weight-decay", type=float, default=d.weight_decay)
@@ -64,7 +65,7 @@ def _train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(
         data=args.data, out=args.out, model=args.model,
         train_groups=_groups(args.train_groups), test_groups=_groups(args.test_groups),
-        epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+        train_per_group=args.train_per_group, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
         weight_decay=args.weight_decay, image_size=args.image_size, masks=args.masks,
         augment=not args.no_augment, seed=args.seed, threads=args.threads,
         eval_every=args.eval_every,

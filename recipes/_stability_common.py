@@ -1,0 +1,164 @@
+"""Shared parts of the stability recipes: scales, the cached dataset, train + evaluate, paper numbers.
+
+All stability recipes of one scale share one dataset with all 16 scene groups,
+``<data-root>/stability-<scale>`` (generated once through ``goalrl data generate``, then reused), so
+the intra-group, cross-group, generalization and CAM recipes see the same fixed 50/50 split, as in
+the paper. Runs go to ``<runs-root>/<recipe>-<scale>/<run name>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from goalrl.vision.towers import SCENE_GROUPS
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How big a recipe run is.
+
+    per_group: scenes per scene group (half train, half test); render_size: rendered image side
+    (px); image_size: network input side (px); epochs: training epochs per model;
+    intra_epochs: epochs for the small single-group runs of the intra-group recipe.
+    """
+
+    per_group: int
+    render_size: int
+    image_size: int
+    epochs: int
+    intra_epochs: int
+
+
+SCALES = {
+    "smoke": Scale(per_group=8, render_size=32, image_size=32, epochs=1, intra_epochs=1),
+    "default": Scale(per_group=300, render_size=128, image_size=64, epochs=12, intra_epochs=30),
+    "paper": Scale(per_group=1000, render_size=128, image_size=64, epochs=15, intra_epochs=30),
+}
+
+BLOCKS = (4, 6, 10, 14)
+SIMPLE = [g for g in SCENE_GROUPS if g.split("B-")[0] in ("4", "6")]
+COMPLEX = [g for g in SCENE_GROUPS if g.split("B-")[0] in ("10", "14")]
+
+# Paper, "Prediction Performance" (accuracy %, VGG fine-tuned on 800 px renders).
+PAPER_INTRA = {
+    "2D-Uni": (93.0, 88.8, 76.4, 71.2),
+    "3D-Uni": (99.2, 91.6, 68.4, 57.0),
+    "2D-NonUni": (93.2, 88.0, 69.8, 74.8),
+}
+PAPER_CROSS = {"simple -> complex": 69.9, "complex -> simple": 86.9}
+PAPER_GENERAL = {
+    "2D-Uni": (93.2, 89.0, 83.4, 82.4),
+    "3D-Uni": (99.0, 94.8, 76.0, 67.2),
+    "2D-NonUni": (95.4, 87.8, 77.2, 78.4),
+    "3D-NonUni": (99.8, 93.0, 74.8, 66.2),
+}
+
+
+def paper_value(table: dict[str, tuple[float, ...]], group: str) -> float | None:
+    """The paper's number for ``group`` (e.g. "10B-2D-Uni") in a by-variant table, or None."""
+    n, variant = group.split("B-", 1)
+    if variant not in table:
+        return None
+    return table[variant][BLOCKS.index(int(n))]
+
+
+def parse_args(description: str, argv: list[str] | None = None) -> argparse.Namespace:
+    """The options every stability recipe takes."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--scale", choices=sorted(SCALES), default="default")
+    p.add_argument("--seed", type=int, default=0, help="dataset and training seed")
+    p.add_argument("--model", choices=["vgg", "resnet"], default="vgg")
+    p.add_argument("--workers", type=int, default=1, help="dataset generation processes")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--data-root", type=Path, default=Path("data"))
+    p.add_argument("--runs-root", type=Path, default=Path("runs"))
+    p.add_argument("--out-dir", type=Path, default=Path("results"))
+    p.add_argument("--per-group", type=int, default=None, help="override the scale's scenes/group")
+    p.add_argument("--epochs", type=int, default=None, help="override the scale's epochs")
+    return p.parse_args(argv)
+
+
+def scale_of(args: argparse.Namespace) -> Scale:
+    """The chosen scale with command-line overrides applied."""
+    s = SCALES[args.scale]
+    return Scale(
+        per_group=args.per_group or s.per_group,
+        render_size=s.render_size,
+        image_size=s.image_size,
+        epochs=args.epochs or s.epochs,
+        intra_epochs=args.epochs or s.intra_epochs,
+    )
+
+
+def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
+    """Generate (or reuse) the shared 16-group dataset of this scale; return its folder."""
+    from goalrl.cli import main as goalrl_main
+    from goalrl.vision.loading import INDEX_NAME
+
+    out = args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}"
+    index = out / INDEX_NAME
+    if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
+        return out
+    argv = [
+        "data", "generate", "--out", str(out), "--groups", ",".join(SCENE_GROUPS),
+        "--per-group", str(scale.per_group), "--image-size", str(scale.render_size),
+        "--seed", str(args.seed), "--workers", str(args.workers),
+    ]
+    rc = goalrl_main(argv)
+    if rc != 0:
+        raise RuntimeError(f"goalrl {' '.join(argv)} failed with exit code {rc}")
+    return out
+
+
+def _count_lines(path: Path) -> int:
+    with path.open() as fh:
+        return sum(1 for line in fh if line.strip())
+
+
+def train_eval(
+    args: argparse.Namespace,
+    data: Path,
+    run_name: str,
+    recipe: str,
+    train_groups: list[str] | None,
+    test_groups: list[str] | None,
+    epochs: int,
+    masks: bool = False,
+    train_per_group: int | None = None,
+) -> dict[str, Any]:
+    """Train one model and return its test evaluation (``eval.json``) plus its training time."""
+    from goalrl.vision.train import TrainConfig, fit
+
+    scale = scale_of(args)
+    run = args.runs_root / f"{recipe}-{args.scale}" / run_name
+    cfg = TrainConfig(
+        data=str(data), out=str(run), model=args.model, train_groups=train_groups,
+        test_groups=test_groups, train_per_group=train_per_group, epochs=epochs, image_size=scale.image_size, masks=masks,
+        seed=args.seed, threads=args.threads, eval_every=max(1, epochs // 6),
+        extra={"recipe": recipe, "scale": args.scale},
+    )
+    start = time.perf_counter()
+    report = fit(cfg)
+    report["train_time_s"] = round(time.perf_counter() - start, 1)
+    report["history"] = json.loads((run / "history.json").read_text())
+    return report
+
+
+def percent(x: float) -> float:
+    """A fraction as a percentage rounded to 0.1."""
+    return round(100.0 * x, 1)
+
+
+def recipe_config(args: argparse.Namespace, scale: Scale, data: Path) -> dict[str, Any]:
+    """The provenance block stored with a recipe's results."""
+    return {
+        "scale": args.scale, "seed": args.seed, "model": args.model, "data": str(data),
+        "per_group": scale.per_group, "train_per_group": scale.per_group // 2,
+        "render_size": scale.render_size, "image_size": scale.image_size,
+        "epochs": scale.epochs, "intra_epochs": scale.intra_epochs, "threads": args.threads,
+    }

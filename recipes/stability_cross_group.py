@@ -1,0 +1,81 @@
+"""Cross-group experiment (paper, "Prediction Performance"): simple (4, 6 blocks) <-> complex (10, 14).
+
+Two models: trained on every simple group's train split and tested on every complex group's test
+split, and the reverse. Writes results/stability_cross_group.json and .md with the paper's 69.9%
+and 86.9% beside ours, plus the in-distribution accuracy and majority baseline of each direction.
+
+    python recipes/stability_cross_group.py --scale smoke|default|paper
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from _stability_common import (
+    COMPLEX,
+    PAPER_CROSS,
+    SIMPLE,
+    ensure_data,
+    parse_args,
+    percent,
+    recipe_config,
+    scale_of,
+    train_eval,
+)
+
+from goalrl.results import Row, write_results
+from goalrl.vision.evaluate import evaluate_run
+
+NAME = "stability_cross_group"
+DIRECTIONS = {"simple -> complex": (SIMPLE, COMPLEX), "complex -> simple": (COMPLEX, SIMPLE)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(__doc__.splitlines()[0], argv)
+    scale = scale_of(args)
+    start = time.perf_counter()
+    data = ensure_data(args, scale)
+    rows, extra = [], {}
+    for label, (train_groups, test_groups) in DIRECTIONS.items():
+        run_name = label.replace(" -> ", "-to-")
+        report = train_eval(args, data, run_name, NAME, train_groups, test_groups, scale.epochs)
+        run = args.runs_root / f"{NAME}-{args.scale}" / run_name
+        # Also the same model on its own groups' test split (how much is lost in transfer).
+        own = evaluate_run(run, data, train_groups, progress=False)
+        evaluate_run(run, data, test_groups, progress=False)  # leave eval.json = the transfer test
+        ours = {
+            "accuracy": percent(report["accuracy"]),
+            "same-groups accuracy": percent(own["accuracy"]),
+            "majority": percent(_majority(report)),
+        }
+        rows.append(Row(label, ours, {"accuracy": PAPER_CROSS[label]}))
+        extra[label] = {"transfer": report["accuracy_per_group"], "same": own["accuracy_per_group"],
+                        "train_time_s": report["train_time_s"], "history": report["history"]}
+        print(f"{label}: {ours['accuracy']:.1f}% (paper {PAPER_CROSS[label]})")
+    write_results(
+        NAME, rows, title="Cross-group stability prediction: accuracy (%)",
+        config=recipe_config(args, scale, data), wall_time_s=time.perf_counter() - start,
+        notes=_notes(scale), out_dir=args.out_dir, extra=extra,
+    )
+    return 0
+
+
+def _majority(report: dict) -> float:
+    """Accuracy of always guessing the test set's more common label."""
+    fracs, counts = report["stable_fraction_per_group"], report["n_per_group"]
+    stable = sum(fracs[g] * counts[g] for g in fracs) / sum(counts.values())
+    return max(stable, 1.0 - stable)
+
+
+def _notes(scale) -> str:
+    return (
+        f"Simple = the 8 groups with 4 or 6 blocks, complex = the 8 with 10 or 14 (2D/3D, "
+        f"Uni/NonUni). {scale.per_group // 2} train scenes per group, {scale.image_size} px, "
+        f"{scale.epochs} epochs, trained from scratch. 'same-groups accuracy' = the model on the "
+        "test split of the groups it was trained on."
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""Generalization experiment (paper, "Prediction Performance"): train on all 16 groups, test on each.
+
+One model on RGB and one on foreground masks (the paper's switch for real images, "comparable
+results"), both trained on the train split of all 16 scene groups and tested on each group's test
+split. ``--curve 50,150`` also trains RGB models on fewer training scenes per group, to show what
+more synthetic data buys (plot in results/stability_generalization_curve.png). Writes
+results/stability_generalization.json and .md with the paper's accuracies beside ours.
+
+    python recipes/stability_generalization.py --scale smoke|default|paper [--curve N,N]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from _stability_common import (
+    PAPER_GENERAL,
+    ensure_data,
+    paper_value,
+    parse_args,
+    percent,
+    recipe_config,
+    scale_of,
+    train_eval,
+)
+
+from goalrl.results import Row, write_results
+from goalrl.vision.towers import SCENE_GROUPS
+
+NAME = "stability_generalization"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, curve = _parse(argv)
+    scale = scale_of(args)
+    start = time.perf_counter()
+    data = ensure_data(args, scale)
+    rgb = train_eval(args, data, "rgb", NAME, None, None, scale.epochs)
+    mask = train_eval(args, data, "mask", NAME, None, None, scale.epochs, masks=True)
+    rows = [_row(g, rgb, mask) for g in SCENE_GROUPS]
+    rows.append(_mean_row(rows))
+    points = {scale.per_group // 2: rgb}
+    for n in curve:
+        points[n] = train_eval(args, data, f"rgb-n{n}", NAME, None, None, scale.epochs,
+                               train_per_group=n)
+    if curve:
+        _plot_curve(points, args.out_dir / f"{NAME}_curve.png")
+    for row in rows:
+        print(f"{row.label:<14} RGB {row.ours['RGB']:5.1f}  mask {row.ours['mask']:5.1f}  "
+              f"paper {row.paper['RGB']}")
+    write_results(
+        NAME, rows, title="Generalization: one model for all 16 groups, test accuracy (%) per group",
+        config={**recipe_config(args, scale, data), "curve": curve},
+        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.out_dir,
+        extra={"train_time_s": {"rgb": rgb["train_time_s"], "mask": mask["train_time_s"]},
+               "history": {"rgb": rgb["history"], "mask": mask["history"]},
+               "curve": {str(n): {"accuracy": r["accuracy"],
+                                  "accuracy_per_group": r["accuracy_per_group"]}
+                         for n, r in sorted(points.items())}},
+    )
+    return 0
+
+
+def _parse(argv: list[str] | None) -> tuple:
+    import argparse
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--curve", default="")
+    known, rest = pre.parse_known_args(argv)
+    curve = [int(x) for x in known.curve.split(",") if x.strip()]
+    return parse_args(__doc__.splitlines()[0], rest), curve
+
+
+def _row(group: str, rgb: dict, mask: dict) -> Row:
+    ours = {
+        "RGB": percent(rgb["accuracy_per_group"][group]),
+        "mask": percent(mask["accuracy_per_group"][group]),
+        "majority": percent(rgb["majority_baseline_per_group"][group]),
+    }
+    return Row(group, ours, {"RGB": paper_value(PAPER_GENERAL, group)})
+
+
+def _mean_row(rows: list[Row]) -> Row:
+    def mean(values: list) -> float:
+        return round(sum(values) / len(values), 1)
+
+    ours = {m: mean([r.ours[m] for r in rows]) for m in ("RGB", "mask", "majority")}
+    return Row("mean of groups", ours, {"RGB": mean([r.paper["RGB"] for r in rows])})
+
+
+def _plot_curve(points: dict[int, dict], path: Path) -> None:
+    """Mean and per-block-count accuracy against training scenes per group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ns = sorted(points)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(ns, [100 * points[n]["accuracy"] for n in ns], "ko-", label="all groups")
+    for blocks in ("4B", "6B", "10B", "14B"):
+        accs = [_mean_blocks(points[n], blocks) for n in ns]
+        ax.plot(ns, accs, "o--", label=blocks, alpha=0.7)
+    ax.set_xscale("log")
+    ax.set_xlabel("training scenes per group")
+    ax.set_ylabel("test accuracy (%)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _mean_blocks(report: dict, blocks: str) -> float:
+    accs = [a for g, a in report["accuracy_per_group"].items() if g.startswith(blocks + "-")]
+    return 100 * sum(accs) / len(accs)
+
+
+def _notes(scale) -> str:
+    return (
+        f"Trained from scratch ({scale.image_size} px input, {scale.epochs} epochs) on "
+        f"{scale.per_group // 2} train scenes per group x 16 groups; tested on the other "
+        f"{scale.per_group - scale.per_group // 2} per group. The paper: VGG fine-tuned from "
+        "ImageNet on 800 px renders, 500 train scenes per group. 'mask' = the same network on "
+        "foreground masks (1 channel); the paper gives no per-group table for masks. 'majority' = "
+        "always guessing the group's more common label."
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
