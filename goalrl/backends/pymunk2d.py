@@ -26,7 +26,7 @@ from goalrl.scene import Block, Scene
 GRAVITY = 9.81  # m/s^2
 FRICTION = 0.6  # Coulomb coefficient (pymunk multiplies the two shapes' values: use sqrt)
 ELASTICITY = 0.0  # no bounce
-SOLVER_ITERATIONS = 15  # impulse iterations per step
+SOLVER_ITERATIONS = 10  # impulse iterations per step
 COLLISION_SLOP = 1e-3  # allowed overlap, in smallest block dimensions (pymunk's default 0.1 is huge)
 GROUND_HALF_WIDTH = 50.0  # m
 GROUND_THICKNESS = 1.0  # m: the ground's top face is z = 0
