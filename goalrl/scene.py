@@ -73,6 +73,8 @@ class Block:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Block:
+        if not isinstance(data, dict):
+            raise ValueError(f"a block must be an object with 'center' and 'size', got {data!r}")
         unknown = set(data) - {"center", "size", "yaw"}
         if unknown:
             raise ValueError(f"unknown block keys: {sorted(unknown)}")
@@ -151,7 +153,7 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scene:
-        if not isinstance(data, dict) or "blocks" not in data:
+        if not isinstance(data, dict) or not isinstance(data.get("blocks"), list):
             raise ValueError("a scene needs a 'blocks' list")
         version = data.get("schema_version", SCHEMA_VERSION)
         if version != SCHEMA_VERSION:
@@ -247,9 +249,11 @@ def _axis_aligned(yaw: float, tol: float = 1e-9) -> bool:
 
 
 def _vec3(value: Iterable[float] | Sequence[float], name: str) -> Vec3:
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name} must be 3 numbers, got {value!r}")
     try:
         vals = tuple(float(v) for v in value)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be 3 numbers, got {value!r}") from exc
     if len(vals) != 3:
         raise ValueError(f"{name} must be 3 numbers, got {len(vals)}")
