@@ -106,3 +106,19 @@ def test_report_input_errors(tmp_path: Path, rated: Path,
     assert "goalrl: error: study database not found:" in capsys.readouterr().err
     assert report(rated, "--run", str(rated / "no-run")) == 2
     assert "goalrl: error: model run folder not found:" in capsys.readouterr().err
+
+
+def test_report_with_a_trained_mask_model_feeds_it_the_masks(rated: Path) -> None:
+    from goalrl.vision.train import TrainConfig, fit, predict_images
+
+    run = rated / "run"
+    fit(TrainConfig(data=str(rated / "data"), out=str(run), epochs=1, image_size=16, masks=True,
+                    progress=False))
+    assert report(rated, "--run", str(run)) == 0
+    data = json.loads((rated / "out" / "human_vs_model.json").read_text())
+    ids = sorted(data["model_p_stable"])
+    masks = [rated / "data" / "masks" / f"{i}.png" for i in ids]
+    expected = predict_images(run, masks, masks=True)
+    assert [data["model_p_stable"][i] for i in ids] == pytest.approx(list(expected), abs=1e-12)
+    assert data["model_source"] == f"run {run} (foreground masks)"
+    assert all(g["model"] is not None for g in data["groups"])

@@ -42,12 +42,13 @@ __all__ = ["CHOICES", "PER_GROUP", "Catalog", "StudyImage", "Study", "StudyInput
 
 @dataclass(frozen=True)
 class StudyImage:
-    """One test-split image: its id, scene group, simulated label and file on disk."""
+    """One test-split image: id, scene group, simulated label, RGB file and foreground-mask file."""
 
     id: str
     group: str
     stable: bool
     path: Path
+    mask_path: Path
 
 
 class Catalog:
@@ -110,7 +111,8 @@ def _parse_row(line: str, where: str, images_dir: Path) -> StudyImage | None:
         raise ValueError(f"{where}: file_name {file_name!r} is outside {images_dir}")
     if not path.is_file():
         raise FileNotFoundError(f"{where}: image file {path} not found")
-    return StudyImage(image_id, str(row["group"]), bool(row["stable"]), path)
+    mask = images_dir.parent / "masks" / f"{image_id}.png"
+    return StudyImage(image_id, str(row["group"]), bool(row["stable"]), path, mask)
 
 
 def check_subject(subject: object) -> str:

@@ -74,7 +74,7 @@ def run_report(args: argparse.Namespace) -> int:
     results = score_groups(ratings, catalog, p_stable)
     config = {"db": str(args.db), "data": str(args.data), "model": source}
     paths = write_report(results, args.out, subjects=len({r.subject for r in ratings}),
-                         model_source=source, config=config)
+                         model_source=source, config=config, p_stable=p_stable)
     print(paths["md"].read_text(), end="")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
@@ -90,12 +90,19 @@ def model_predictions(args: argparse.Namespace, catalog: Catalog, ids: list[str]
     if not Path(args.run).is_dir():
         raise FileNotFoundError(f"model run folder not found: {args.run}")
     # Looked up at run time: the model's API lives in vision.train, written alongside this.
-    predict_images = getattr(importlib.import_module("goalrl.vision.train"), "predict_images", None)
-    if predict_images is None:
-        raise ValueError("--run needs goalrl.vision.train.predict_images, missing in this "
-                         "goalrl; pass --predictions FILE.json instead")
-    probs = predict_images(Path(args.run), [catalog.images[i].path for i in ids])
-    return {i: float(p) for i, p in zip(ids, probs, strict=True)}, f"run {args.run}"
+    train = importlib.import_module("goalrl.vision.train")
+    if not hasattr(train, "predict_images") or not hasattr(train, "load_model"):
+        raise ValueError("--run needs goalrl.vision.train.predict_images and load_model, missing "
+                         "in this goalrl; pass --predictions FILE.json instead")
+    masks = bool(train.load_model(Path(args.run)).masks)
+    paths = [catalog.images[i].mask_path if masks else catalog.images[i].path for i in ids]
+    missing = [p for p in paths if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"the model in {args.run} needs foreground masks; "
+                                f"{len(missing)} are missing, e.g. {missing[0]}")
+    probs = train.predict_images(Path(args.run), paths, masks=masks)
+    kind = "foreground masks" if masks else "RGB images"
+    return {i: float(p) for i, p in zip(ids, probs, strict=True)}, f"run {args.run} ({kind})"
 
 
 def load_predictions(path: Path, ids: list[str]) -> dict[str, float]:

@@ -130,14 +130,16 @@ def markdown(results: Sequence[GroupResult], *, subjects: int, model_source: str
 
 
 def write_report(results: Sequence[GroupResult], out_dir: Path, *, subjects: int,
-                 model_source: str, config: dict[str, Any]) -> dict[str, Path]:
-    """Write the markdown, JSON and bar plot into ``out_dir``; return their paths."""
+                 model_source: str, config: dict[str, Any],
+                 p_stable: Mapping[str, float] | None = None) -> dict[str, Path]:
+    """Write the markdown, JSON (with the model's P(stable) per rated image) and bar plot."""
     paths = {ext: out_dir / f"{NAME}.{ext}" for ext in ("md", "json", "png")}
     total = overall(results)
     payload = {
         "name": NAME, "title": TITLE, "config": config, "provenance": provenance(),
         "subjects": subjects, "model_source": model_source, "groups": [asdict(r) for r in results],
         "overall": {"ratings": total.ratings, "human": total.human, "model": total.model},
+        "model_p_stable": dict(sorted(p_stable.items())) if p_stable is not None else None,
         "rows": [{"label": r.group, "ours": {"human": r.human, "model": r.model},
                   "paper": {"human": r.paper_human, "model": r.paper_model}, "spread": {}}
                  for r in results],
