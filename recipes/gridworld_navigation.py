@@ -1,0 +1,60 @@
+"""Recipe: DQN vs GDQN on goal-conditioned gridworld navigation (the paper's toy example table).
+
+Paper (best test epoch, success = goal reached by a shortest path): 5x5 DQN 0.67 / GDQN 0.97,
+7x7 DQN 0.67 / GDQN 0.95. Runs each (size, agent) cell over ``--seeds`` seeds and writes
+results/gridworld_navigation.json + .md with mean ± std beside the paper's numbers.
+
+    python recipes/gridworld_navigation.py --scale paper     # 100K / 300K steps per run
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from goalrl.agents.config import TrainConfig
+from goalrl.agents.sweep import recipe_parser, run_seeds
+from goalrl.results import Row, write_results
+
+NAME = "gridworld_navigation"
+PAPER = {(5, "dqn"): 0.67, (5, "gdqn"): 0.97, (7, "dqn"): 0.67, (7, "gdqn"): 0.95}
+
+
+def config_for(scale: str, size: int, agent: str) -> TrainConfig:
+    """The run config of one cell at a scale (paper: 100 epochs of 1000 / 3000 steps)."""
+    base = TrainConfig(env="navigation", size=size, agent=agent)
+    if scale == "smoke":
+        return replace(base, steps=1_000, epochs=5, test_steps=40, n_envs=8, frames_per_batch=32)
+    if scale == "default":
+        return replace(base, steps=(20_000 if size == 5 else 60_000))
+    return base
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = recipe_parser(__doc__.splitlines()[0]).parse_args(argv)
+    torch.set_num_threads(1)
+    start, rows, cells = time.perf_counter(), [], {}
+    seeds = list(range(args.seeds))
+    for (size, agent), paper in PAPER.items():
+        cfg = config_for(args.scale, size, agent)
+        s = run_seeds(cfg, seeds, Path(args.runs) / NAME, progress=not args.no_progress)
+        label = f"{size}x{size} {agent.upper()}"
+        rows.append(Row(label, {"SR": s.success_rate, "final SR": s.final_success_rate},
+                        {"SR": paper}, {"SR": s.success_rate_std}))
+        cells[label] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
+        print(f"{label}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} (paper {paper})")
+    notes = (f"Scale {args.scale}, {len(seeds)} seeds; SR = best test epoch (as the paper), mean ± std "
+             "over seeds; final SR = last epoch. Success = goal reached by a shortest path.")
+    write_results(NAME, rows, title="Gridworld navigation: DQN vs GDQN", out_dir=args.results,
+                  config={"scale": args.scale, "seeds": seeds}, wall_time_s=time.perf_counter() - start,
+                  notes=notes, extra={"cells": cells})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

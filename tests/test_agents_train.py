@@ -1,0 +1,97 @@
+"""GDQN trainer: it learns, results.json schema, determinism, checkpoints, recording, CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from goalrl.agents.config import TrainConfig
+from goalrl.agents.policy import load_policy
+from goalrl.agents.train import train
+from goalrl.cli import main
+from goalrl.recording import summarize_recording
+
+TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("run")
+    rrd = out / "test.rrd"
+    assert main(["rl", "train", *TINY, "--out", str(out), "--record", str(rrd)]) == 0
+    return out
+
+
+def test_gdqn_learns_5x5_navigation(tmp_path: Path) -> None:
+    cfg = TrainConfig(env="navigation", size=5, steps=20_000, epochs=20, seed=0)
+    res = train(cfg, tmp_path, progress=False)
+    assert res["success_rate"] >= 0.9
+    assert res["history"][0]["success_rate"] < 0.5  # it did not start out solved
+
+
+def test_results_json_schema(tiny_run: Path) -> None:
+    res = json.loads((tiny_run / "results.json").read_text())
+    assert res["schema"] == "goalrl.rl.results/1"
+    assert {"success_rate", "final_success_rate", "overlap_ratio", "best_epoch", "history",
+            "config", "wall_time_s", "steps_per_s", "seed"} <= set(res)
+    assert len(res["history"]) == 3 and res["config"]["epoch_steps"] == 200
+    assert res["success_rate"] == max(row["success_rate"] for row in res["history"])
+    assert res["overlap_ratio"] is None  # navigation has no OR
+    assert (tiny_run / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_load_policy_acts_greedily(tiny_run: Path) -> None:
+    policy = load_policy(tiny_run)
+    td = TensorDict(observation=torch.zeros(3, 5, 5, dtype=torch.uint8),
+                    desired_goal=torch.ones(3, 5, 5, dtype=torch.uint8), batch_size=[3])
+    out = policy(td)
+    assert out["action"].shape == (3,)
+    assert torch.equal(out["action"], out["action_value"].argmax(-1))
+    with pytest.raises(FileNotFoundError, match="no checkpoint at"):
+        load_policy(tiny_run / "missing")
+
+
+def test_same_seed_same_history(tmp_path: Path) -> None:
+    cfg = TrainConfig(env="navigation", steps=800, epochs=4, n_envs=4, frames_per_batch=16, seed=3)
+    a = train(cfg, tmp_path / "a", progress=False)["history"]
+    b = train(cfg, tmp_path / "b", progress=False)["history"]
+    strip = [{k: v for k, v in row.items() if k != "epoch_wall_s"} for row in a]
+    assert strip == [{k: v for k, v in row.items() if k != "epoch_wall_s"} for row in b]
+
+
+def test_recording_reads_back(tiny_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    summary = summarize_recording(tiny_run / "test.rrd")
+    assert summary["episodes"] >= 1 and summary["steps"] >= summary["episodes"]
+    assert {"/rl/state", "/rl/goal", "/rl/moving_block", "/rl/q/left", "/rl/reward",
+            "/rl/episode_end"} <= set(summary["entities"])
+    assert main(["replay", str(tiny_run / "test.rrd"), "--print"]) == 0
+    printed = capsys.readouterr().out
+    assert f"{summary['episodes']} episodes, {summary['steps']} steps" in printed
+
+
+def test_her_run_writes_results(tmp_path: Path) -> None:
+    assert main(["rl", "train", *TINY, "--her", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["config"]["her"] is True and len(res["history"]) == 3
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--reward", "overlap"], "navigation only has the sparse reward; drop --reward"),
+        (["--steps", "10"], "--steps must be >= epochs (100), got 10"),
+    ],
+)
+def test_cli_errors(argv: list[str], message: str, tmp_path: Path,
+                    capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["rl", "train", "--env", "navigation", "--out", str(tmp_path), *argv]) == 2
+    assert capsys.readouterr().err.strip() == f"goalrl: error: {message}"
+
+
+def test_replay_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["replay", str(tmp_path / "nope.rrd")]) == 2
+    assert f"no recording at {tmp_path / 'nope.rrd'}" in capsys.readouterr().err
