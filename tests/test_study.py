@@ -120,3 +120,11 @@ def test_next_walks_the_sample_and_resumes(tmp_path: Path) -> None:
     assert after["rated"] == 1 and after["image_id"] != first["image_id"]
     reopened = Study(study.catalog, RatingStore(tmp_path / "study.sqlite"))
     assert reopened.next("alice") == after
+
+
+def test_a_database_keeps_its_sampling_settings(tmp_path: Path) -> None:
+    study = make_study(tmp_path)
+    assert Study(study.catalog, study.store).per_group == 6
+    with pytest.raises(ValueError, match=r"study.sqlite was started with per_group=6, seed=0: "
+                                         r"keep those settings or use a new --db"):
+        Study(study.catalog, RatingStore(tmp_path / "study.sqlite"), per_group=4, seed=1)

@@ -148,6 +148,8 @@ class Study:
             raise ValueError(f"per_group must be at least 1, got {per_group}")
         self.catalog, self.store = catalog, store
         self.per_group, self.seed = per_group, seed
+        # Every subject of one database gets samples drawn the same way.
+        store.bind_settings({"per_group": str(per_group), "seed": str(seed)})
 
     def next(self, subject: object) -> dict[str, Any]:
         """The subject's next unrated image (drawing their sample on the first visit)."""

@@ -76,6 +76,19 @@ class RatingStore:
         with self._connect() as conn:
             return str(conn.execute("PRAGMA journal_mode").fetchone()[0])
 
+    def bind_settings(self, settings: dict[str, str]) -> None:
+        """Record the study's settings on first use; ValueError if the database holds others."""
+        with self._connect() as conn:
+            conn.execute("BEGIN IMMEDIATE")
+            for key, value in settings.items():
+                conn.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, value))
+            stored = dict(conn.execute("SELECT key, value FROM meta").fetchall())
+            conn.execute("COMMIT")
+        clash = [f"{k}={stored[k]}" for k, v in settings.items() if stored[k] != v]
+        if clash:
+            raise ValueError(f"{self.path} was started with {', '.join(clash)}: "
+                             "keep those settings or use a new --db")
+
     def assignment(self, subject: str) -> list[str]:
         """The subject's image ids in presentation order (empty for an unknown subject)."""
         with self._connect() as conn:
