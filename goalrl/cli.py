@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "goalrl.quickstart",
     "goalrl.vision.study_cli",
     "goalrl.agents.cli",
+    "goalrl.vision.data_cli",
 ]
 
 
