@@ -163,7 +163,8 @@ def test_closed_pybullet_backend_says_so() -> None:
     [
         (column(4), "support", ()),
         (overhang(0.13), "support", (1,)),
-        (bridge(-0.4), "lp", ()),
+        (bridge(-0.4), "split", ()),
+        (bridge(0.75), "lp", ()),
         (KNOWN["floating block"][0], "floating", (0,)),
     ],
 )

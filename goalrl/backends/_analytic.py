@@ -4,6 +4,10 @@
   contact forces are statically determinate: the load through each contact is the weight of the
   block and everything it carries, applied at their combined centre of mass, so the structure
   stands iff that centre lies strictly inside each contact region.
+* Load split (planar scenes with only vertical contacts; sufficient): pass each block's load down
+  to its supports top-down, all of it to one support whose region holds the resultant, otherwise
+  split by the lever rule between the nearest supports on either side. Success exhibits an
+  equilibrium with vertical forces only, so the structure stands; failure goes to the LP.
 * Equilibrium LP (bridges, blocks on several supports, side contacts): is there a set of
   non-negative contact forces inside linearised Coulomb friction cones, applied at the corners of
   each contact region, that balances gravity on every block (forces and moments)? Solved as a
@@ -28,7 +32,7 @@ EDGE_MARGIN = 1e-6  # relative: a centre of mass this close to a support edge co
 
 @dataclass(frozen=True)
 class Verdict:
-    """stable, which rule decided ("support", "lp", "floating"), and blocks that fail (support)."""
+    """stable, the rule that decided ("support", "split", "lp", "floating"), failing blocks."""
 
     stable: bool
     rule: str
@@ -49,6 +53,8 @@ def decide(boxes: Boxes, contacts: list[Contact], scale: float, planar: bool) ->
             return Verdict(True, "support")
         if not has_side:
             return Verdict(False, "support", failing)
+    elif planar and load_split(boxes, vertical, scale):  # side contacts may carry nothing
+        return Verdict(True, "split")
     return Verdict(equilibrium_lp(boxes, contacts, scale, planar), "lp")
 
 
@@ -71,6 +77,43 @@ def support_rule(boxes: Boxes, vertical: list[Contact], scale: float) -> tuple[i
         i for i in range(len(mass))
         if not _inside(com[i, :2], below[i].lo[:2] + m, below[i].hi[:2] - m)
     )
+
+
+def load_split(boxes: Boxes, vertical: list[Contact], scale: float) -> bool:
+    """True when the greedy top-down split finds vertical support forces for every block (x only).
+
+    A sufficient test for planar scenes whose contacts are all horizontal faces.
+    """
+    margin = EDGE_MARGIN * scale
+    loads: list[list[tuple[float, float]]] = [[] for _ in boxes.mass]  # (x m, force) per block
+    regions: list[list[tuple[float, float, int]]] = [[] for _ in boxes.mass]
+    for c in vertical:
+        regions[c.b].append((c.lo[0] + margin, c.hi[0] - margin, c.a))
+    for i in np.argsort(-boxes.lo[:, 2], kind="stable"):
+        force = boxes.mass[i] + sum(f for _, f in loads[i])
+        x = (boxes.mass[i] * boxes.com[i, 0] + sum(f * xf for xf, f in loads[i])) / force
+        parts = _split(x, force, [r for r in regions[i] if r[0] < r[1]])
+        if parts is None:
+            return False
+        for xp, fp, body in parts:
+            if body != GROUND:
+                loads[body].append((xp, fp))
+    return True
+
+
+def _split(
+    x: float, force: float, regions: list[tuple[float, float, int]]
+) -> list[tuple[float, float, int]] | None:
+    """Point loads (x, force, body) on the supports that carry ``force`` at ``x``; None if none."""
+    for lo, hi, body in regions:
+        if lo <= x <= hi:
+            return [(x, force, body)]
+    left = max((r for r in regions if r[1] < x), key=lambda r: r[1], default=None)
+    right = min((r for r in regions if r[0] > x), key=lambda r: r[0], default=None)
+    if left is None or right is None:
+        return None
+    share = (right[0] - x) / (right[0] - left[1])  # lever rule: the left support's share
+    return [(left[1], force * share, left[2]), (right[0], force * (1 - share), right[2])]
 
 
 def equilibrium_lp(boxes: Boxes, contacts: list[Contact], scale: float, planar: bool) -> bool:
