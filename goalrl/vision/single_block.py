@@ -65,7 +65,7 @@ def build_structure(index: int, unit: float = UNIT) -> Scene:
     """Structure ``index`` (0-5) as a Scene of lying blocks (m), in the plane y = 0."""
     if not 0 <= index < len(STRUCTURES):
         raise ValueError(f"test scene index must be 0-{len(STRUCTURES) - 1}, got {index}")
-    size = tuple(s * unit for s in LYING)
+    size = _scaled(LYING, unit)
     blocks: list[Block] = []
     for x, on in STRUCTURES[index]:
         bottom = 0.0 if on < 0 else blocks[on].top
@@ -143,7 +143,7 @@ def candidate_block(structure: Scene, camera: CameraSpec, candidate: Candidate,
                     unit: float = UNIT) -> Block:
     """The world block of ``candidate``: x from its pixel centre, resting on the highest block."""
     at = back_project(camera, (candidate.center_x, candidate.y1), unit * LYING[1] / 2)
-    size = tuple(s * unit for s in (LYING if candidate.configuration == "horizontal" else STANDING))
+    size = _scaled(LYING if candidate.configuration == "horizontal" else STANDING, unit)
     lo, hi = at[0] - size[0] / 2, at[0] + size[0] / 2
     tops = [b.top for b in structure.blocks
             if min(hi, b.center[0] + b.size[0] / 2) - max(lo, b.center[0] - b.size[0] / 2)
@@ -176,6 +176,10 @@ class _Look:
         x = (image.astype(np.float64) / 255.0) ** self.gamma * 255.0 * self.gain + self.offset
         x += rng.normal(0.0, NOISE_STD, size=x.shape)
         return np.clip(np.rint(x), 0, 255).astype(np.uint8)
+
+
+def _scaled(units: tuple[float, float, float], unit: float) -> tuple[float, float, float]:
+    return (units[0] * unit, units[1] * unit, units[2] * unit)
 
 
 def _basis(camera: CameraSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

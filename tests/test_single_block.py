@@ -1,0 +1,73 @@
+"""Single-block test scenes: stable structures, mask extraction on a render, candidates, ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from goalrl.backends import make_backend
+from goalrl.backends.pybullet_render import TinyRendererClient
+from goalrl.vision import single_block as sb
+from goalrl.vision.placement import foreground_mask, make_candidates, top_surface
+
+REACH_X = 0.2  # m: |x| Baxter's right arm covers in the work plane (see docs/robot.md)
+
+
+@pytest.fixture(scope="module")
+def scene0():
+    return sb.render_test_scene(0, np.random.default_rng(7))
+
+
+def test_structures_stand_and_lie_within_reach():
+    backend = make_backend("pybullet")
+    for i in range(len(sb.STRUCTURES)):
+        s = sb.build_structure(i)
+        assert 3 <= len(s) <= 6 and s.is_single_layer()
+        assert backend.check_stability(s).stable, i
+        lo, hi = s.bounds()
+        assert lo[0] > -REACH_X and hi[0] < REACH_X
+    backend.close()
+    with pytest.raises(ValueError, match="0-5"):
+        sb.build_structure(6)
+
+
+def test_mask_from_background_subtraction_matches_the_renderer_segmentation(scene0):
+    client = TinyRendererClient()
+    truth = client.draw(scene0.structure, scene0.camera).mask
+    client.close()
+    mask = foreground_mask(scene0.image, scene0.background)
+    iou = (mask & truth).sum() / (mask | truth).sum()
+    assert iou > 0.9
+
+
+def test_projection_round_trips_on_a_plane(scene0):
+    point = np.array([0.03, 0.015, 0.07])
+    px = sb.project(scene0.camera, point[None])[0]
+    np.testing.assert_allclose(sb.back_project(scene0.camera, tuple(px), 0.015), point, atol=1e-9)
+
+
+def test_candidates_land_on_the_top_block(scene0):
+    surface = top_surface(foreground_mask(scene0.image, scene0.background))
+    cands = make_candidates(surface, sb.block_pixels(scene0.camera, surface))
+    top = max(scene0.structure.blocks, key=lambda b: b.top)
+    xs = [sb.candidate_block(scene0.structure, scene0.camera, c).center[0] for c in cands[:9]]
+    half = top.size[0] / 2
+    expected = top.center[0] - half + (np.arange(9) + 0.5) * 2 * half / 9
+    np.testing.assert_allclose(xs, expected, atol=0.004)  # 4 mm: about one pixel
+    bottoms = [sb.candidate_block(scene0.structure, scene0.camera, c).bottom for c in cands]
+    np.testing.assert_allclose(bottoms, top.top, atol=1e-12)
+
+
+def test_ground_truth_left_of_a_leaning_pile_stands_right_falls(scene0):
+    surface = top_surface(foreground_mask(scene0.image, scene0.background))
+    cands = make_candidates(surface, sb.block_pixels(scene0.camera, surface))
+    left, right = cands[0], cands[8]
+    assert sb.ground_truth(scene0.structure, sb.candidate_block(scene0.structure, scene0.camera, left))
+    assert not sb.ground_truth(scene0.structure,
+                               sb.candidate_block(scene0.structure, scene0.camera, right))
+
+
+def test_same_seed_same_pixels():
+    a = sb.render_test_scene(3, np.random.default_rng(1))
+    b = sb.render_test_scene(3, np.random.default_rng(1))
+    assert np.array_equal(a.image, b.image) and np.array_equal(a.background, b.background)
