@@ -109,11 +109,26 @@ def sample_labelled(
         clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
         stable_seen += int(result.stable)
         if want is None or result.stable == want:
-            return scene, result, attempt, stable_seen
+            result = _run_to_the_end(backend, scene, config, result)
+            if want is None or result.stable == want:
+                return scene, result, attempt, stable_seen
     label = "stable" if want else "unstable"
     raise RuntimeError(
         f"no {label} tower for {scene_id(group, index)} in {config.max_attempts} attempts"
     )
+
+
+def _run_to_the_end(
+    backend: Backend, scene: Scene, config: GenerateConfig, result: StabilityResult
+) -> StabilityResult:
+    """The full-run result when the backend stopped early because a block moved.
+
+    The after-simulation frame must show the tower at t = T, not the moment a block passed tau.
+    (Early "at_rest" stops already show the final state: nothing moves any more.)
+    """
+    if result.stop_reason != "moved":
+        return result
+    return backend.check_stability(scene, seconds=config.seconds, hz=config.hz, early_exit=False)
 
 
 def generate_scene(config: GenerateConfig, group: str, index: int, split: str) -> SceneOutput:

@@ -1,0 +1,93 @@
+"""Rendering: image size limits, wood texture, auto-framing, mask, after-simulation frame."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from goalrl.backends import make_backend
+from goalrl.scene import Block, Scene
+from goalrl.vision.render import (
+    MAX_IMAGE_SIZE,
+    Renderer,
+    check_image_size,
+    encode_png,
+    wood_texture,
+)
+from goalrl.vision.towers import sample_tower, scene_rng
+
+SIZE = (3.0, 1.0, 1.0)
+OVERHANG = Scene((Block((0, 0, 0.5), SIZE), Block((1.9, 0, 1.5), SIZE)))  # top block past the edge
+COLUMN = Scene(tuple(Block((0, 0, 0.5 + k), SIZE) for k in range(3)))
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    r = Renderer(64)
+    yield r
+    r.close()
+
+
+@pytest.mark.parametrize("size", [0, 31, 801, 1.5, True, "224"])
+def test_image_size_out_of_range_is_refused(size) -> None:
+    with pytest.raises(ValueError, match=rf"^image size must be an integer from 32 to 800 px, got {size!r}$"):
+        check_image_size(size)
+
+
+def test_wood_texture_is_deterministic_wood_coloured_and_grained() -> None:
+    tex = wood_texture()
+    assert tex.shape == (256, 256, 3) and tex.dtype == np.uint8
+    assert np.array_equal(tex, wood_texture())
+    r, g, b = (tex[..., k].astype(float).mean() for k in range(3))
+    assert r > g > b  # brown
+    assert tex.astype(float).std(axis=(0, 1)).min() > 8  # rings, not a flat colour
+
+
+@pytest.mark.parametrize("group", ["4B-2D-Uni", "14B-2D-NonUni", "14B-3D-Uni"])
+def test_whole_tower_is_in_view_and_centred(renderer, group: str) -> None:
+    scene = sample_tower(group, scene_rng(0, group, 0))
+    mask = renderer.render(scene).mask
+    ys, xs = np.nonzero(mask)
+    assert mask.shape == (64, 64) and mask.dtype == bool
+    assert xs.min() > 0 and xs.max() < 63 and ys.min() > 0 and ys.max() < 63  # touches no border
+    assert abs((xs.min() + xs.max()) / 2 - 31.5) < 6 and abs((ys.min() + ys.max()) / 2 - 31.5) < 6
+    assert max(xs.max() - xs.min(), ys.max() - ys.min()) > 0.6 * 64  # and fills the frame
+
+
+def test_mask_covers_the_wood_and_nothing_else(renderer) -> None:
+    out = renderer.render(COLUMN)
+    rgb = out.rgb.astype(int)
+    assert out.rgb.shape == (64, 64, 3) and out.rgb.dtype == np.uint8
+    redness = rgb[..., 0] - rgb[..., 2]
+    assert redness[out.mask].mean() > 40  # wood is brown
+    assert redness[~out.mask].mean() < 10  # ground and sky are grey / white
+
+
+def test_after_frame_shows_the_collapse_and_a_stable_tower_unchanged(renderer) -> None:
+    backend = make_backend("pybullet")
+    moved = {}
+    for name, scene in (("overhang", OVERHANG), ("column", COLUMN)):
+        r = backend.check_stability(scene, early_exit=False)  # final poses at t = 2 s
+        out = renderer.render(scene, (r.extra["final_centers"], r.extra["final_quaternions"]))
+        moved[name] = np.abs(out.after.astype(int) - out.rgb.astype(int)).mean()
+    backend.close()
+    assert moved["column"] < 0.5
+    assert moved["overhang"] > 5
+
+
+def test_rendering_and_png_encoding_are_deterministic(renderer) -> None:
+    scene = sample_tower("6B-3D-NonUni", scene_rng(1, "6B-3D-NonUni", 0))
+    a, b = renderer.render(scene), renderer.render(scene)
+    assert encode_png(a.rgb) == encode_png(b.rgb) and encode_png(a.mask) == encode_png(b.mask)
+    mask_png = Image.open(io.BytesIO(encode_png(a.mask)))
+    assert mask_png.mode == "L" and set(np.unique(np.asarray(mask_png))) <= {0, 255}
+
+
+def test_paper_resolution_800() -> None:
+    r = Renderer(MAX_IMAGE_SIZE)
+    out = r.render(COLUMN)
+    r.close()
+    assert out.rgb.shape == (800, 800, 3) and out.mask.sum() > 0.1 * 800 * 800
