@@ -34,9 +34,10 @@ def test_paper_table_is_complete() -> None:
     assert PAPER["10B-3D-Uni"] == (72.9, 72.9) and PAPER["6B-2D-NonUni"] == (71.9, 87.5)
 
 
-@pytest.fixture
-def rated(tmp_path: Path) -> Path:
-    """Alice is always right, Bob always says 'cannot tell'; returns tmp_path."""
+@pytest.fixture(scope="module")
+def rated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Alice is always right, Bob always says 'cannot tell'; returns their folder (read-only)."""
+    tmp_path = tmp_path_factory.mktemp("rated")
     study = make_study(tmp_path)
     rate_all(study, "alice", {True: 5, False: 1})
     rate_all(study, "bob", {True: 3, False: 3})
@@ -45,14 +46,14 @@ def rated(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def report(tmp: Path, *extra: str) -> int:
+def report(tmp: Path, out: Path, *extra: str) -> int:
     return main(["study", "report", "--db", str(tmp / "study.sqlite"), "--data", str(tmp / "data"),
-                 "--out", str(tmp / "out"), *extra])
+                 "--out", str(out), *extra])
 
 
-def test_report_scores_humans_and_model_on_the_same_pairs(rated: Path) -> None:
-    assert report(rated, "--predictions", str(rated / "p.json")) == 0
-    data = json.loads((rated / "out" / "human_vs_model.json").read_text())
+def test_report_scores_humans_and_model_on_the_same_pairs(rated: Path, tmp_path: Path) -> None:
+    assert report(rated, tmp_path, "--predictions", str(rated / "p.json")) == 0
+    data = json.loads((tmp_path / "human_vs_model.json").read_text())
     groups = {g["group"]: g for g in data["groups"]}
     assert list(groups) == ["4B-2D-Uni", "4B-3D-NonUni", "14B-3D-Uni"]  # the paper's order
     with sqlite3.connect(rated / "study.sqlite") as conn:
@@ -66,21 +67,21 @@ def test_report_scores_humans_and_model_on_the_same_pairs(rated: Path) -> None:
     assert data["overall"]["human"] == pytest.approx(75.0)
 
 
-def test_report_markdown_uses_the_a_b_format(rated: Path) -> None:
-    report(rated, "--predictions", str(rated / "p.json"))
-    md = (rated / "out" / "human_vs_model.md").read_text()
+def test_report_markdown_uses_the_a_b_format(rated: Path, tmp_path: Path) -> None:
+    report(rated, tmp_path, "--predictions", str(rated / "p.json"))
+    md = (tmp_path / "human_vs_model.md").read_text()
     row_4b = next(line for line in md.splitlines() if line.startswith("| 4B |"))
     cells = [c.strip() for c in row_4b.strip("|").split("|")]
     assert cells[1].startswith("75.0/") and cells[2] == "79.1/91.7"
     assert cells[3:5] == ["-", "93.8/100.0"]  # 4B-3D-Uni: not in the fixture, paper only
-    assert (rated / "out" / "human_vs_model.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "human_vs_model.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_report_without_a_model_shows_humans_only(rated: Path) -> None:
-    assert report(rated) == 0
-    data = json.loads((rated / "out" / "human_vs_model.json").read_text())
+def test_report_without_a_model_shows_humans_only(rated: Path, tmp_path: Path) -> None:
+    assert report(rated, tmp_path) == 0
+    data = json.loads((tmp_path / "human_vs_model.json").read_text())
     assert [g["model"] for g in data["groups"]] == [None, None, None]
-    assert "75.0/-" in (rated / "out" / "human_vs_model.md").read_text()
+    assert "75.0/-" in (tmp_path / "human_vs_model.md").read_text()
 
 
 @pytest.mark.parametrize(
@@ -89,13 +90,14 @@ def test_report_without_a_model_shows_humans_only(rated: Path) -> None:
      ("{}", "no prediction for "),
      ("BAD", "must be a number in [0, 1], got 1.5")],
 )
-def test_bad_prediction_files_are_clear_errors(rated: Path, content: str, message: str,
+def test_bad_prediction_files_are_clear_errors(rated: Path, tmp_path: Path, content: str,
+                                               message: str,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     if content == "BAD":
         preds = json.loads((rated / "p.json").read_text())
         content = json.dumps(dict.fromkeys(preds, 1.5))
-    (rated / "bad.json").write_text(content)
-    assert report(rated, "--predictions", str(rated / "bad.json")) == 2
+    (tmp_path / "bad.json").write_text(content)
+    assert report(rated, tmp_path, "--predictions", str(tmp_path / "bad.json")) == 2
     assert message in capsys.readouterr().err
 
 
@@ -104,18 +106,18 @@ def test_report_input_errors(tmp_path: Path, rated: Path,
     assert main(["study", "report", "--db", str(tmp_path / "none.sqlite"),
                  "--data", str(rated / "data")]) == 2
     assert "goalrl: error: study database not found:" in capsys.readouterr().err
-    assert report(rated, "--run", str(rated / "no-run")) == 2
+    assert report(rated, tmp_path, "--run", str(rated / "no-run")) == 2
     assert "goalrl: error: model run folder not found:" in capsys.readouterr().err
 
 
-def test_report_with_a_trained_mask_model_feeds_it_the_masks(rated: Path) -> None:
+def test_report_with_a_trained_mask_model_feeds_it_the_masks(rated: Path, tmp_path: Path) -> None:
     from goalrl.vision.train import TrainConfig, fit, predict_images
 
-    run = rated / "run"
+    run = tmp_path / "run"
     fit(TrainConfig(data=str(rated / "data"), out=str(run), epochs=1, image_size=16, masks=True,
                     progress=False))
-    assert report(rated, "--run", str(run)) == 0
-    data = json.loads((rated / "out" / "human_vs_model.json").read_text())
+    assert report(rated, tmp_path, "--run", str(run)) == 0
+    data = json.loads((tmp_path / "human_vs_model.json").read_text())
     ids = sorted(data["model_p_stable"])
     masks = [rated / "data" / "masks" / f"{i}.png" for i in ids]
     expected = predict_images(run, masks, masks=True)
