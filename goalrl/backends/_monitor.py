@@ -25,7 +25,7 @@ TAU_RELATIVE = 0.1  # tau in units of the scene's smallest block dimension (1 m 
 REST_SPEED = 0.02  # 1/s: "at rest" speed, in smallest block dimensions per second
 REST_WINDOW = 0.25  # s: how long everything must stay at rest before the label is final
 REST_MIN_TIME = 0.3  # s: never call a scene at rest before this (slow knife-edge starts)
-CHECK_PERIOD = 0.01  # s: how often the simulating backends look at the scene
+CHECK_PERIOD = 0.02  # s: how often the simulating backends look at the scene
 
 
 def default_tau(scene: Scene) -> float:

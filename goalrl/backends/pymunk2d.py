@@ -84,11 +84,18 @@ def _set_contact(shape: pymunk.Shape) -> None:
     shape.elasticity = ELASTICITY
 
 
-def _state(bodies: list[pymunk.Body], y: np.ndarray) -> tuple[np.ndarray, ...]:
-    centers = np.array([(b.position.x, yy, b.position.y) for b, yy in zip(bodies, y, strict=True)])
-    lin = np.array([b.velocity.length for b in bodies])
-    ang = np.array([abs(b.angular_velocity) for b in bodies])
-    return centers, lin, ang
+def _state(bodies: list[pymunk.Body]) -> tuple[np.ndarray, ...]:
+    """Centres in the plane (N, 2) m (x, z), linear (N,) m/s and angular (N,) rad/s speeds."""
+    xz = np.array([b.position for b in bodies])
+    vel = np.array([b.velocity for b in bodies])
+    ang = np.abs(np.array([b.angular_velocity for b in bodies]))
+    return xz, np.hypot(vel[:, 0], vel[:, 1]), ang
+
+
+def _centers_3d(bodies: list[pymunk.Body], scene: Scene) -> np.ndarray:
+    """Centres (N, 3) m: the plane's (x, z) with each block's depth y."""
+    xz = np.array([b.position for b in bodies])
+    return np.column_stack([xz[:, 0], scene.centers[:, 1], xz[:, 1]])
 
 
 @register_backend("pymunk")
@@ -117,8 +124,9 @@ class PymunkBackend:
         scene.validate()
         space, bodies = build_space(scene, hz)
         monitor = Monitor.for_scene(scene, default_tau(scene) if tau is None else tau, early_exit)
-        steps, reason = _run(space, bodies, monitor, scene, hz, round(seconds * hz))
-        centers, _, _ = _state(bodies, scene.centers[:, 1])
+        monitor.initial = scene.centers[:, [0, 2]]  # the plane's coordinates: y never changes
+        steps, reason = _run(space, bodies, monitor, hz, round(seconds * hz))
+        centers = _centers_3d(bodies, scene)
         quats = pitch_quaternions(np.array([b.angle for b in bodies]), scene)
         extra = {"final_centers": centers, "final_quaternions": quats, "seconds_simulated": steps / hz}
         return monitor.result(steps, reason, extra)
@@ -128,17 +136,16 @@ class PymunkBackend:
 
 
 def _run(
-    space: pymunk.Space, bodies: list[pymunk.Body], monitor: Monitor, scene: Scene, hz: int,
-    total: int,
+    space: pymunk.Space, bodies: list[pymunk.Body], monitor: Monitor, hz: int, total: int
 ) -> tuple[int, str]:
     every = check_every(hz) if monitor.early_exit else total
-    y, dt, step = scene.centers[:, 1], 1.0 / hz, 0
+    dt, step = 1.0 / hz, 0
     while step < total:
         n = min(every, total - step)
         for _ in range(n):
             space.step(dt)
         step += n
-        reason = monitor.observe(step / hz, *_state(bodies, y))
+        reason = monitor.observe(step / hz, *_state(bodies))
         if reason is not None:
             return step, reason
     return step, "full_run"
