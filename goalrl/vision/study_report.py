@@ -162,7 +162,8 @@ def bar_plot(results: Sequence[GroupResult]) -> bytes:
     xs = list(range(len(results)))
     fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(xs) + 2), 4.0))
     ax.bar([x - 0.2 for x in xs], [r.human for r in results], 0.4, label="human (ours)")
-    ax.bar([x + 0.2 for x in xs], [r.model or 0.0 for r in results], 0.4, label="model (ours)")
+    if any(r.model is not None for r in results):
+        ax.bar([x + 0.2 for x in xs], [r.model or 0.0 for r in results], 0.4, label="model (ours)")
     paper = [(x, r.paper_human, r.paper_model or 0.0) for x, r in zip(xs, results, strict=True)
              if r.paper_human is not None]
     ax.scatter([x - 0.2 for x, _, _ in paper], [h for _, h, _ in paper], c="k", marker="_",
