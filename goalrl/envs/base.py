@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -77,6 +77,19 @@ class GoalEnvBase(EnvBase):
         if tensordict is None or "_reset" not in tensordict:
             return torch.ones(self.n_envs, dtype=torch.bool)
         return tensordict.get("_reset").reshape(self.n_envs).to(torch.bool)
+
+    def maybe_reset(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """``EnvBase.maybe_reset`` without the masked merge (the hot path of collectors).
+
+        Valid because every goalrl ``_reset`` returns, for the envs it does not reset, exactly the
+        entries they already hold (unchanged state; all flags False since those envs are not
+        done), so a plain update equals TorchRL's ``where`` merge, at a fraction of the cost.
+        """
+        done = tensordict.get("done", None)
+        if done is None or not bool(done.any()):
+            return tensordict
+        reset = TensorDict({"_reset": done.reshape(self.n_envs, 1).clone()}, batch_size=self.batch_size)
+        return tensordict.update(self._reset(reset))
 
     def read_action(self, tensordict: TensorDictBase) -> torch.Tensor:
         """The action as int64 [N]; ValueError naming the choices when a value is out of range."""

@@ -1,0 +1,290 @@
+"""Target stacking (the paper's "Target Stacking Environment"), N episodes stepped at once in torch.
+
+Per episode a target is drawn from the pool for ``n_blocks``; its blocks are spawned one at a time,
+with the target's orientation, in the top rows at a random column. Actions move the block one cell
+left, right or down. The paper's detection on two maps: the *background* (placed blocks) and the
+*foreground* (the moving block). A move whose incoming foreground leaves the grid or overlaps the
+background is a collision: the block stays, the episode ends. A move after which a cell right below
+the block is occupied (or the block is on the ground) is a vertical contact: the block is released
+and the structure's stability is asked of the physics backend (cached by structure). A collapse
+ends the episode (the released block is not added: achieved goals are always standing structures);
+after the last block the episode ends, successful iff the placed structure equals the target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Composite, Unbounded
+
+from goalrl.backends import Backend
+from goalrl.envs import rewards
+from goalrl.envs.base import GoalEnvBase, count_spec, flag_spec, grid_spec
+from goalrl.envs.blocks import BLOCK_COLS, BLOCK_LENGTH_CELLS, BLOCK_ROWS
+from goalrl.envs.render import render_grid
+from goalrl.envs.stability import CacheStats, StabilityCache
+from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target, select_targets, target_pool
+
+LEFT, RIGHT, DOWN = 0, 1, 2
+_K = torch.arange(BLOCK_LENGTH_CELLS)
+_ZERO = torch.zeros(BLOCK_LENGTH_CELLS, dtype=torch.int64)
+CELL_ROWS = torch.stack([_ZERO, _K])  # [orient, 5]: row offsets of the block's cells
+CELL_COLS = torch.stack([_K, _ZERO])  # [orient, 5]: column offsets of the block's cells
+BLOCK_H = torch.tensor(BLOCK_ROWS)
+BLOCK_W = torch.tensor(BLOCK_COLS)
+EVENT_KEYS = ("is_success", "collision", "collapse")
+PACK = 8  # > cells of a block: packs (distance, in-target) sums into one int64
+
+
+class TargetStackingEnv(GoalEnvBase):
+    """Batched target stacking on a grid map; stability by ``backend`` on every release.
+
+    Args:
+        n_blocks: blocks per target; a pool exists for 2, 3, 4, 5 and 6.
+        backend: "grid" (analytic), "pymunk" or "pybullet", or a Backend instance.
+        reward: "sparse", "overlap" or "distance" (``goalrl.envs.rewards``).
+        batch_size: ``[N]``.
+        grid_size: (H, W) cells; default ``DEFAULT_GRID_SIZE`` = (8, 12), which fits every pool.
+        max_steps: time limit (truncation); default ``n_blocks * (H + W)``.
+        seed: seed of the env's generator.
+        cache: cache stability by structure (False: ask the backend on every release).
+        check_kwargs: passed to ``check_stability`` (seconds, hz, tau, early_exit).
+        targets: names of the pool targets to draw from (default: the whole pool).
+
+    Keys (N envs): observation / achieved_goal (state: placed + moving block), desired_goal
+    (target): uint8 [N, H, W]; action int64 [N] in {0: left, 1: right, 2: down}; next/reward
+    float32 [N, 1]; done / terminated / truncated / is_success / collision / collapse bool [N, 1];
+    overlap_ratio float32 [N, 1]; episode_steps / blocks_placed / target_index int64 [N, 1].
+    """
+
+    _action_names = ("left", "right", "down")
+
+    def __init__(
+        self,
+        n_blocks: int = 2,
+        backend: str | Backend = "grid",
+        reward: str = "sparse",
+        batch_size: int | Sequence[int] | torch.Size = (1,),
+        grid_size: tuple[int, int] = DEFAULT_GRID_SIZE,
+        max_steps: int | None = None,
+        seed: int | None = None,
+        cache: bool = True,
+        check_kwargs: dict[str, Any] | None = None,
+        targets: Sequence[str] | None = None,
+    ) -> None:
+        self.reward_name = rewards.check_reward_name(reward)
+        self.pool: tuple[Target, ...] = select_targets(target_pool(n_blocks), targets)
+        super().__init__(batch_size, seed)
+        self.n_blocks, self.grid_size = n_blocks, (int(grid_size[0]), int(grid_size[1]))
+        self.max_steps = int(max_steps) if max_steps is not None else n_blocks * sum(self.grid_size)
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        self._build_pool_tensors()
+        self.stability = StabilityCache(backend, self.grid_size, n_blocks, cache, check_kwargs)
+        self.observation_spec = self._make_observation_spec()
+        self._init_state()
+
+    # ----------------------------------------------------------------- setup
+    def _build_pool_tensors(self) -> None:
+        h, w = self.grid_size
+        cells = h * w
+        places = torch.tensor([t.placements(self.grid_size) for t in self.pool], dtype=torch.int64)
+        self.pool_placements = places  # [T, n_blocks, 3]: (orient, row, col)
+        grids = np.stack([t.grid(self.grid_size) for t in self.pool]).reshape(len(self.pool), cells)
+        self.pool_grids = torch.from_numpy(grids)  # uint8 [T, H*W]
+        dist = np.stack([rewards.distance_map(g.reshape(h, w)) for g in grids])
+        self.pool_dist = torch.from_numpy(dist.reshape(len(self.pool), cells)).long()  # [T, H*W]
+        self.pool_size = self.pool_grids.long().sum(dim=1)  # target cells [T]
+        # one gather gives both sums over a block's 5 cells: packed = dist * PACK + in-target
+        self._packed = (self.pool_dist * PACK + self.pool_grids.long()).reshape(-1)
+        self._offsets = CELL_ROWS * w + CELL_COLS  # [orient, 5] flat offsets of a block's cells
+
+    def _make_observation_spec(self) -> Composite:
+        b, (h, w) = self.batch_size, self.grid_size
+        flags = {k: flag_spec(b) for k in EVENT_KEYS}
+        counts = {k: count_spec(b) for k in ("episode_steps", "blocks_placed", "target_index")}
+        grids = {k: grid_spec(b, h, w) for k in ("observation", "achieved_goal", "desired_goal")}
+        ratio = Unbounded(shape=(*b, 1), dtype=torch.float32)
+        return Composite(**grids, **flags, **counts, overlap_ratio=ratio, shape=b)
+
+    def _init_state(self) -> None:
+        n, (h, w) = self.n_envs, self.grid_size
+        zeros = lambda dtype=torch.int64: torch.zeros(n, dtype=dtype)  # noqa: E731
+        self.background = torch.zeros(n, h * w, dtype=torch.uint8)  # placed blocks
+        self.codes = torch.zeros(n, self.n_blocks, dtype=torch.int64)  # placed block codes
+        self.placed, self.target, self.steps = zeros(), zeros(), zeros()
+        self.orient, self.row, self.col = zeros(), zeros(), zeros()  # the moving block
+        self.active = zeros(torch.bool)  # a moving block exists
+        self.cells = torch.zeros(n, BLOCK_LENGTH_CELLS, dtype=torch.int64)  # its flat cells
+        # |background AND target| and d(background) (Manhattan), kept incrementally
+        self.bg_overlap, self.bg_distance = zeros(), zeros()
+        self.overlap, self.distance = zeros(), zeros()  # the same for the current state
+
+    # ----------------------------------------------------------------- reset
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = self.reset_mask(tensordict)
+        if mask.any():
+            self.target[mask] = self.randint(len(self.pool), int(mask.sum()))
+            self.background.masked_fill_(mask.unsqueeze(1), 0)
+            self.codes.masked_fill_(mask.unsqueeze(1), 0)
+            for t in (self.placed, self.steps, self.bg_overlap, self.bg_distance):
+                t.masked_fill_(mask, 0)
+            self._spawn(mask)
+        false = torch.zeros(self.n_envs, dtype=torch.bool)
+        return self._observe(false, false, false)
+
+    def _spawn(self, mask: torch.Tensor) -> torch.Tensor:
+        """Spawn the next target block in the top rows of the envs in ``mask``; bool [N]: blocked."""
+        idx = self.placed[mask].clamp(max=self.n_blocks - 1)
+        orient = self.pool_placements[self.target[mask], idx, 0]
+        self.orient[mask] = orient
+        self.row[mask] = 0
+        self.col[mask] = self.randint(self.grid_size[1] - BLOCK_W[orient] + 1, int(mask.sum()))
+        self.cells = torch.where(mask.unsqueeze(1), self._cells(self.row, self.col), self.cells)
+        blocked = mask & self._overlaps(self.cells)
+        self.active = (self.active | mask) & ~blocked
+        return blocked
+
+    # ------------------------------------------------------------------ step
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self.read_action(tensordict)
+        prev_overlap, prev_distance = self.overlap, self.distance
+        row = self.row + (action == DOWN).long()
+        col = self.col + (action == RIGHT).long() - (action == LEFT).long()
+        cells = self._cells(row, col)
+        collision = self.active & (self._outside(row, col) | self._overlaps(cells))
+        moved = self.active & ~collision
+        self.row = torch.where(moved, row, self.row)
+        self.col = torch.where(moved, col, self.col)
+        self.cells = torch.where(moved.unsqueeze(1), cells, self.cells)
+        release = moved & self._supported()
+        collapse, finished, blocked = self._release(release)
+        self.steps += 1
+        out = self._observe(collision | blocked, collapse, finished)
+        out.set("reward", self._reward(prev_overlap, prev_distance, out.get("is_success")))
+        return out
+
+    def _outside(self, row: torch.Tensor, col: torch.Tensor) -> torch.Tensor:
+        h, w = self.grid_size
+        return (col < 0) | (col + BLOCK_W[self.orient] > w) | (row + BLOCK_H[self.orient] > h)
+
+    def _cells(self, row: torch.Tensor, col: torch.Tensor) -> torch.Tensor:
+        """Flat indices int64 [N, 5] of the cells of blocks at (row, col) with ``self.orient``.
+
+        Clamped into the grid; callers rule out blocks outside the grid separately.
+        """
+        base = (row * self.grid_size[1] + col).unsqueeze(1)
+        cells = self.grid_size[0] * self.grid_size[1]
+        return (base + self._offsets[self.orient]).clamp_(0, cells - 1)
+
+    def _overlaps(self, cells: torch.Tensor) -> torch.Tensor:
+        return self.background.gather(1, cells).amax(dim=1) > 0
+
+    def _supported(self) -> torch.Tensor:
+        """bool [N]: the moving block rests on the ground or on a placed block."""
+        h, w = self.grid_size
+        ground = self.row + BLOCK_H[self.orient] >= h
+        # one row down: the cells right below the block, plus (standing) its own cells, which
+        # are never in the background
+        below = (self.cells + w).clamp_(max=h * w - 1)
+        return ground | self._overlaps(below)
+
+    def _target_sums(self, cells: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """int64 [N] (target cells, summed distance map) under ``cells`` [N, 5], zero off ``mask``."""
+        flat = (self.target * self.background.shape[1]).unsqueeze(1) + cells
+        packed = self._packed[flat].sum(dim=1) * mask.long()
+        return packed % PACK, packed // PACK
+
+    def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Place released blocks that stand; bool [N] (collapse, finished, next spawn blocked)."""
+        none = torch.zeros_like(release)
+        if not release.any():
+            return none, none, none
+        h, w = self.grid_size
+        codes = self.codes[release]
+        code = 1 + self.orient[release] * h * w + self.row[release] * w + self.col[release]
+        codes.scatter_(1, self.placed[release].unsqueeze(1), code.unsqueeze(1))
+        stands = none.clone()
+        stands[release] = self.stability.stable(codes)
+        self.codes[stands] = codes[stands[release]]
+        self.background.scatter_add_(1, self.cells, stands.to(torch.uint8).unsqueeze(1).expand(-1, 5))
+        overlap, distance = self._target_sums(self.cells, stands)
+        self.bg_overlap += overlap
+        self.bg_distance += distance
+        self.placed += stands.long()
+        self.active &= ~release
+        finished = stands & (self.placed >= self.n_blocks)
+        spawn = stands & ~finished
+        blocked = self._spawn(spawn) if spawn.any() else none
+        return release & ~stands, finished, blocked
+
+    # ----------------------------------------------------------- observation
+    def _observe(self, collision: torch.Tensor, collapse: torch.Tensor, finished: torch.Tensor) -> TensorDict:
+        n, (h, w) = self.n_envs, self.grid_size
+        src = self.active.to(torch.uint8).unsqueeze(1).expand(-1, BLOCK_LENGTH_CELLS)
+        state = self.background.clone().scatter_add_(1, self.cells, src).view(n, h, w)
+        fg_overlap, fg_distance = self._target_sums(self.cells, self.active)
+        self.overlap = self.bg_overlap + fg_overlap
+        self.distance = self.bg_distance + fg_distance
+        size = self.pool_size[self.target]
+        # every target has n_blocks blocks, so a full background equals the target iff it covers it
+        success = finished & (self.bg_overlap == size)
+        terminated = collision | collapse | finished
+        truncated = (self.steps >= self.max_steps) & ~terminated
+        col = lambda t: t.unsqueeze(1)  # noqa: E731
+        out = {
+            "observation": state,
+            "achieved_goal": state.clone(),
+            "desired_goal": self.pool_grids[self.target].view(n, h, w),
+            "overlap_ratio": col(self.overlap.float() / size.float()),
+            "is_success": col(success),
+            "collision": col(collision),
+            "collapse": col(collapse),
+            "terminated": col(terminated),
+            "truncated": col(truncated),
+            "done": col(terminated | truncated),
+            "episode_steps": col(self.steps.clone()),
+            "blocks_placed": col(self.placed.clone()),
+            "target_index": col(self.target.clone()),
+        }
+        return TensorDict(out, batch_size=self.batch_size)
+
+    def _reward(self, prev_overlap: torch.Tensor, prev_distance: torch.Tensor, success: torch.Tensor) -> torch.Tensor:
+        """float32 [N, 1]: ``rewards.compute_reward(name, previous, achieved, desired)``, incrementally.
+
+        Exact: overlaps count cells and Manhattan distances are integers.
+        """
+        r = success.to(torch.float32)
+        if self.reward_name == "overlap":
+            r = r + torch.sign(self.overlap - prev_overlap).unsqueeze(1).float()
+        elif self.reward_name == "distance":
+            r = r - torch.sign(self.distance - prev_distance).unsqueeze(1).float()
+        return r
+
+    # ------------------------------------------------------------- extras
+    @property
+    def cache_stats(self) -> CacheStats:
+        """Stability lookups answered from the cache (hits) and by the backend (misses)."""
+        return self.stability.stats
+
+    def expert_action(self) -> torch.Tensor:
+        """int64 [N]: the scripted planner: slide over the target column, then drop."""
+        idx = self.placed.clamp(max=self.n_blocks - 1)
+        goal_col = self.pool_placements[self.target, idx, 2]
+        action = torch.full((self.n_envs,), DOWN, dtype=torch.int64)
+        action[self.col < goal_col] = RIGHT
+        action[self.col > goal_col] = LEFT
+        return action
+
+    def goal_image(self, i: int = 0, cell_px: int = 16) -> np.ndarray:
+        """Orthographic front view of env ``i``'s target, RGB uint8 [H * cell_px, W * cell_px, 3]."""
+        target = self.pool[int(self.target[i])]
+        return render_grid(target.placements(self.grid_size), self.grid_size, cell_px)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        self.stability.close()
+        super().close(raise_if_closed=raise_if_closed)

@@ -1,0 +1,215 @@
+"""TargetStackingEnv (grid backend): specs, rules, scripted builds, determinism, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.envs.utils import check_env_specs
+
+from goalrl.envs import TargetStackingEnv
+from goalrl.envs.rewards import compute_reward, overlap_ratio
+from goalrl.envs.targets import TARGET_POOLS
+
+LEFT, RIGHT, DOWN = 0, 1, 2
+
+
+def _step(env: TargetStackingEnv, action: int | torch.Tensor) -> TensorDictBase:
+    a = torch.full((env.n_envs,), action) if isinstance(action, int) else action
+    return env.step(TensorDict({"action": a}, batch_size=env.batch_size))["next"]
+
+
+def _slide_to(env: TargetStackingEnv, col: int) -> None:
+    while int(env.col[0]) != col:
+        nxt = _step(env, RIGHT if int(env.col[0]) < col else LEFT)
+        assert not nxt["done"].any()
+
+
+def _drop(env: TargetStackingEnv, max_moves: int = 20) -> TensorDictBase:
+    placed = int(env.placed[0])
+    for _ in range(max_moves):
+        nxt = _step(env, DOWN)
+        if nxt["done"].any() or int(env.placed[0]) > placed:
+            return nxt
+    raise AssertionError("the block never landed")
+
+
+@pytest.mark.parametrize("n", [1, 64])
+def test_check_env_specs(n: int) -> None:
+    check_env_specs(TargetStackingEnv(n_blocks=2, batch_size=[n], seed=0))
+
+
+@pytest.mark.parametrize("n_blocks", sorted(TARGET_POOLS))
+def test_scripted_planner_builds_every_pool_target(n_blocks: int) -> None:
+    pool = TARGET_POOLS[n_blocks]
+    env = TargetStackingEnv(n_blocks=n_blocks, batch_size=[8 * len(pool)], seed=n_blocks)
+    env.reset()
+    targets = env.target.clone()
+    done = torch.zeros(env.n_envs, dtype=torch.bool)
+    success = torch.zeros(env.n_envs, dtype=torch.bool)
+    for _ in range(env.max_steps):
+        nxt = _step(env, env.expert_action())
+        success |= nxt["is_success"].squeeze(1) & ~done
+        done |= nxt["done"].squeeze(1)
+        if done.all():
+            break
+    assert success.all()
+    assert set(targets.tolist()) == set(range(len(pool)))
+
+
+def test_spawn_at_top_with_target_orientation() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[32], seed=0, targets=["slab-on-post"])
+    td = env.reset()
+    assert (env.row == 0).all() and (env.orient == 1).all()  # the post comes first, standing
+    assert td["observation"][:, :5].sum(dim=(1, 2)).eq(5).all()
+    assert len(set(env.col.tolist())) > 3  # random horizontal position
+
+
+def test_leaving_the_scene_is_a_collision() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0)
+    env.reset()
+    before = env.reset()["observation"].clone()
+    for _ in range(int(env.col[0])):
+        assert not _step(env, LEFT)["done"].any()
+    nxt = _step(env, LEFT)
+    assert nxt["collision"].item() and nxt["terminated"].item() and nxt["done"].item()
+    assert not nxt["is_success"].item() and nxt["reward"].item() == 0.0
+    assert nxt["observation"].sum() == before.sum()  # the block stays where it was
+
+
+def test_moving_into_a_block_is_a_collision() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"])
+    env.reset()
+    post_col = int(env.pool_placements[0, 0, 2])
+    _slide_to(env, post_col)
+    _drop(env)
+    _slide_to(env, post_col + 1)  # the slab right of the post
+    for _ in range(5):
+        assert not _step(env, DOWN)["done"].any()  # beside the post, above the ground
+    nxt = _step(env, LEFT)
+    assert nxt["collision"].item() and nxt["terminated"].item() and not nxt["collapse"].item()
+
+
+def test_unbalanced_slab_collapses() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"])
+    env.reset()
+    post_col = int(env.pool_placements[0, 0, 2])
+    _slide_to(env, post_col)
+    _drop(env)
+    _slide_to(env, post_col)  # slab hanging off to the right: its centre is past the post
+    nxt = _drop(env)
+    assert nxt["collapse"].item() and nxt["terminated"].item() and not nxt["is_success"].item()
+    assert nxt["achieved_goal"].sum() == 5  # the collapsed slab is not part of the structure
+
+
+def test_wrong_stable_structure_ends_unsuccessful() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["two-slabs"])
+    env.reset()
+    _slide_to(env, 0)
+    _drop(env)
+    _slide_to(env, 7)
+    nxt = _drop(env)
+    assert nxt["terminated"].item() and not nxt["is_success"].item()
+    assert not nxt["collapse"].item() and not nxt["collision"].item()
+    assert nxt["overlap_ratio"].item() == pytest.approx(8 / 10)  # cells 1-4 and 7-10 of 1-10
+
+
+def test_time_limit_truncates() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], max_steps=3, seed=0)
+    env.reset()
+    _slide_to(env, 3)
+    env.steps.zero_()
+    flags = [_step(env, RIGHT if i % 2 else LEFT) for i in range(3)]
+    assert [bool(f["truncated"]) for f in flags] == [False, False, True]
+    assert not flags[-1]["terminated"].item()
+
+
+@pytest.mark.parametrize("reward", ["sparse", "overlap", "distance"])
+def test_env_rewards_match_compute_reward(reward: str) -> None:
+    env = TargetStackingEnv(n_blocks=3, reward=reward, batch_size=[64], seed=3)
+    torch.manual_seed(0)
+    r = env.rollout(60, break_when_any_done=False)
+    expected = compute_reward(reward, r["achieved_goal"], r["next", "achieved_goal"], r["desired_goal"])
+    assert torch.equal(r["next", "reward"].squeeze(-1), expected)
+    ratio = overlap_ratio(r["next", "achieved_goal"], r["next", "desired_goal"])
+    assert torch.allclose(r["next", "overlap_ratio"].squeeze(-1), ratio)
+    assert torch.equal(r["next", "is_success"].squeeze(-1), expected_success(r))
+
+
+def expected_success(r: TensorDictBase) -> torch.Tensor:
+    nxt = r["next"]
+    return (nxt["achieved_goal"] == nxt["desired_goal"]).flatten(-2).all(-1)
+
+
+def test_same_seed_same_rollout() -> None:
+    rollouts = []
+    for seed in (5, 5, 6):
+        env = TargetStackingEnv(n_blocks=3, batch_size=[16], seed=seed)
+        torch.manual_seed(0)
+        rollouts.append(env.rollout(50, break_when_any_done=False))
+    assert (rollouts[0] == rollouts[1]).all()
+    assert not torch.equal(rollouts[0]["observation"], rollouts[2]["observation"])
+
+
+def test_partial_reset_only_touches_masked_envs() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[4], seed=3)
+    td = env.reset()
+    _step(env, DOWN)
+    state = (env.row.clone(), env.col.clone(), env.target.clone())
+    td = TensorDict({"_reset": torch.tensor([[True], [False], [True], [False]])}, batch_size=[4])
+    env.reset(td)
+    assert env.row[1] == state[0][1] and env.row[3] == state[0][3] and (env.row[[0, 2]] == 0).all()
+    assert torch.equal(env.col[[1, 3]], state[1][[1, 3]])
+
+
+def test_maybe_reset_matches_torchrl_merge() -> None:
+    a = TargetStackingEnv(n_blocks=2, batch_size=[32], seed=9)
+    b = TargetStackingEnv(n_blocks=2, batch_size=[32], seed=9)
+    ta, tb = a.reset(), b.reset()
+    for i in range(40):
+        action = torch.tensor([(i * 7 + k) % 3 for k in range(32)])
+        _, ta = a.step_and_maybe_reset(ta.set("action", action))
+        tb = b.step(tb.set("action", action))
+        tb = super(TargetStackingEnv, b).maybe_reset(tb["next"].exclude("reward"))
+        assert (ta.exclude("action") == tb.select(*ta.exclude("action").keys())).all()
+
+
+def test_cache_hits_and_cache_off() -> None:
+    on = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0)
+    off = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0, cache=False)
+    for env in (on, off):
+        td = env.reset()
+        for _ in range(30):
+            _, td = env.step_and_maybe_reset(td.set("action", env.expert_action()))
+    assert on.cache_stats.misses <= 5 + 20  # prefixes of 5 targets, few distinct structures
+    assert on.cache_stats.hits > 5 * on.cache_stats.misses
+    assert off.cache_stats.hits == 0
+    assert off.cache_stats.misses == on.cache_stats.hits + on.cache_stats.misses
+
+
+def test_goal_image() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[2], seed=0, targets=["two-slabs"])
+    env.reset()
+    img = env.goal_image(1, cell_px=10)
+    h, w = env.grid_size
+    assert img.shape == (h * 10 + 1, w * 10, 3) and img.dtype == np.uint8
+    block_rows = img[(h - 1) * 10 + 5, :, 0]
+    assert (block_rows[15:105] != block_rows[0]).all() and block_rows[0] == block_rows[115]
+
+
+def test_errors() -> None:
+    env = TargetStackingEnv(n_blocks=2, batch_size=[2], seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="invalid action 3; choose one of 0=left, 1=right, 2=down"):
+        _step(env, torch.tensor([0, 3]))
+    with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of sparse, overlap, distance"):
+        TargetStackingEnv(reward="dense")
+    with pytest.raises(ValueError, match="unknown backend 'bullet'; choose one of grid, pybullet, pymunk"):
+        TargetStackingEnv(backend="bullet")
+    with pytest.raises(ValueError, match="no target pool for n_blocks=7; choose one of 2, 3, 4, 5, 6"):
+        TargetStackingEnv(n_blocks=7)
+    with pytest.raises(ValueError, match="unknown target 'arch'; choose from tower-2, step-2"):
+        TargetStackingEnv(targets=["arch"])
+    with pytest.raises(ValueError, match="target 'post-on-slab' needs a grid of at least 7x5, got 6x12"):
+        TargetStackingEnv(grid_size=(6, 12))
