@@ -128,3 +128,20 @@ def test_a_database_keeps_its_sampling_settings(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"study.sqlite was started with per_group=6, seed=0: "
                                          r"keep those settings or use a new --db"):
         Study(study.catalog, RatingStore(tmp_path / "study.sqlite"), per_group=4, seed=1)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [(["--data", "nowhere"], "goalrl: error: dataset folder not found: nowhere"),
+     (["--data", "data", "--port", "0"], "goalrl: error: --port must be 1-65535, got 0"),
+     (["--data", "data", "--per-group", "0"], "goalrl: error: --per-group must be at least 1, got 0")],
+)
+def test_serve_input_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, extra: list[str],
+                            message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from goalrl.cli import main
+
+    make_dataset(tmp_path / "data")
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", "serve", "--db", "study.sqlite", *extra]) == 2
+    assert capsys.readouterr().err.strip() == message
+    assert not (tmp_path / "study.sqlite").exists()  # nothing written on bad input

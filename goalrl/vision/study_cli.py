@@ -47,6 +47,8 @@ def run_serve(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise ValueError(f"--port must be 1-65535, got {args.port}")
+    if args.per_group < 1:
+        raise ValueError(f"--per-group must be at least 1, got {args.per_group}")
     catalog = Catalog.load(args.data)
     study = Study(catalog, RatingStore(args.db), per_group=args.per_group, seed=args.seed)
     print(f"goalrl study: {len(catalog.images)} test images in {len(catalog.groups())} groups; "
