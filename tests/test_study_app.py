@@ -102,6 +102,16 @@ def test_unknown_ids_and_subjects_are_rejected(client: TestClient, body: object,
     assert (response.status_code, response.json()) == (400, {"detail": detail})
 
 
+@pytest.mark.parametrize("response_ms", [-1, 1e300, "5", True])
+def test_bad_response_times_are_rejected(client: TestClient, response_ms: object) -> None:
+    image_id = client.get("/api/next", params={"subject": "alice"}).json()["image_id"]
+    response = client.post("/api/rate", json={"subject": "alice", "image_id": image_id,
+                                              "rating": 3, "response_ms": response_ms})
+    assert response.status_code == 400
+    assert response.json()["detail"] == (
+        f"response_ms must be a number from 0 to 1e15, got {response_ms!r}")
+
+
 def test_non_json_body_is_rejected(client: TestClient) -> None:
     response = client.post("/api/rate", content=b"rating=3")
     assert response.status_code == 400

@@ -195,6 +195,6 @@ def _check_rating(value: object) -> int:
 def _check_response_ms(value: object) -> int | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
-        raise StudyInputError(f"response_ms must be a number >= 0, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1e15:
+        raise StudyInputError(f"response_ms must be a number from 0 to 1e15, got {value!r}")
     return int(value)
