@@ -25,7 +25,7 @@ from goalrl.scene import Block, Scene
 GRAVITY = 9.81  # m/s^2
 LATERAL_FRICTION = 0.6  # Coulomb coefficient (block-block and block-ground): dry wood
 RESTITUTION = 0.0  # blocks do not bounce
-SOLVER_ITERATIONS = 50  # sequential-impulse iterations per step
+SOLVER_ITERATIONS = 30  # sequential-impulse iterations per step (50: 1.5x slower, same labels)
 GROUND_HALF_EXTENT = 50.0  # m: half side of the ground slab
 GROUND_THICKNESS = 1.0  # m: the ground slab's top face is z = 0
 BLOCK_RGBA = (0.72, 0.53, 0.34, 1.0)  # plain wood colour for visual shapes
