@@ -145,3 +145,12 @@ def test_serve_input_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ext
     assert main(["study", "serve", "--db", "study.sqlite", *extra]) == 2
     assert capsys.readouterr().err.strip() == message
     assert not (tmp_path / "study.sqlite").exists()  # nothing written on bad input
+
+
+def test_a_database_refuses_another_dataset(tmp_path: Path) -> None:
+    study = make_study(tmp_path)
+    study.next("alice")
+    other = Catalog.load(make_dataset(tmp_path / "other", groups=("6B-2D-Uni",)))
+    with pytest.raises(ValueError, match=r"^18 images in the samples of .*study.sqlite are not in "
+                                         r"the test split of .*other, e.g. '.*': wrong --data\?$"):
+        Study(other, study.store)

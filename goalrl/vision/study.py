@@ -150,6 +150,10 @@ class Study:
         self.per_group, self.seed = per_group, seed
         # Every subject of one database gets samples drawn the same way.
         store.bind_settings({"per_group": str(per_group), "seed": str(seed)})
+        lost = sorted(store.assigned_ids() - set(catalog.images))
+        if lost:
+            raise ValueError(f"{len(lost)} images in the samples of {store.path} are not in the "
+                             f"test split of {catalog.root}, e.g. {lost[0]!r}: wrong --data?")
 
     def next(self, subject: object) -> dict[str, Any]:
         """The subject's next unrated image (drawing their sample on the first visit)."""

@@ -116,6 +116,11 @@ class RatingStore:
                 raise
         return self.assignment(subject)
 
+    def assigned_ids(self) -> set[str]:
+        """Every image id in any subject's sample."""
+        with self._connect() as conn:
+            return {r[0] for r in conn.execute("SELECT DISTINCT image_id FROM assignments")}
+
     def rated_ids(self, subject: str) -> set[str]:
         """Ids the subject has rated."""
         with self._connect() as conn:
