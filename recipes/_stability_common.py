@@ -35,7 +35,7 @@ class Scale:
 
 
 SCALES = {
-    "smoke": Scale(per_group=8, render_size=32, image_size=32, epochs=1, intra_epochs=1),
+    "smoke": Scale(per_group=4, render_size=32, image_size=32, epochs=1, intra_epochs=1),
     "default": Scale(per_group=300, render_size=128, image_size=64, epochs=12, intra_epochs=30),
     "paper": Scale(per_group=1000, render_size=128, image_size=64, epochs=15, intra_epochs=30),
 }
@@ -76,6 +76,7 @@ def parse_args(description: str, argv: list[str] | None = None) -> argparse.Name
     p.add_argument("--workers", type=int, default=1, help="dataset generation processes")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--data-root", type=Path, default=Path("data"))
+    p.add_argument("--data", type=Path, default=None, help="use this dataset folder as it is")
     p.add_argument("--runs-root", type=Path, default=Path("runs"))
     p.add_argument("--out-dir", type=Path, default=Path("results"))
     p.add_argument("--per-group", type=int, default=None, help="override the scale's scenes/group")
@@ -96,22 +97,22 @@ def scale_of(args: argparse.Namespace) -> Scale:
 
 
 def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
-    """Generate (or reuse) the shared 16-group dataset of this scale; return its folder."""
-    from goalrl.cli import main as goalrl_main
+    """Generate (or reuse) the shared 16-group dataset of this scale; return its folder.
+
+    ``--data DIR`` skips generation and uses DIR as it is (e.g. a partly generated folder whose
+    index was rebuilt); the recipes report the per-group counts they actually found.
+    """
+    from _stability_data import generate_dataset
+
     from goalrl.vision.loading import INDEX_NAME
 
+    if args.data is not None:
+        return args.data
     out = args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}"
     index = out / INDEX_NAME
     if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
         return out
-    argv = [
-        "data", "generate", "--out", str(out), "--groups", ",".join(SCENE_GROUPS),
-        "--per-group", str(scale.per_group), "--image-size", str(scale.render_size),
-        "--seed", str(args.seed), "--workers", str(args.workers),
-    ]
-    rc = goalrl_main(argv)
-    if rc != 0:
-        raise RuntimeError(f"goalrl {' '.join(argv)} failed with exit code {rc}")
+    generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers)
     return out
 
 
@@ -155,8 +156,15 @@ def percent(x: float) -> float:
 
 
 def recipe_config(args: argparse.Namespace, scale: Scale, data: Path) -> dict[str, Any]:
-    """The provenance block stored with a recipe's results."""
+    """The provenance block stored with a recipe's results (with the scenes actually found)."""
+    from goalrl.vision.loading import read_index
+
+    found: dict[str, dict[str, int]] = {}
+    for row in read_index(data):
+        split_counts = found.setdefault(row["group"], {"train": 0, "test": 0})
+        split_counts[row["split"]] += 1
     return {
+        "scenes_found": found,
         "scale": args.scale, "seed": args.seed, "model": args.model, "data": str(data),
         "per_group": scale.per_group, "train_per_group": scale.per_group // 2,
         "render_size": scale.render_size, "image_size": scale.image_size,

@@ -63,7 +63,7 @@ def load_image(path: Path | str, image_size: int, mask: bool) -> np.ndarray:
         img = raw.convert("L" if mask else "RGB")
     if img.size != (image_size, image_size):
         img = img.resize((image_size, image_size), Image.Resampling.BILINEAR)
-    arr = np.asarray(img, dtype=np.uint8)
+    arr = np.array(img, dtype=np.uint8)
     return arr[None] if mask else arr.transpose(2, 0, 1).copy()
 
 

@@ -1,0 +1,110 @@
+"""Stability training end to end on a tiny real 4B-2D-Uni dataset: learning, eval.json, prediction."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recipes"))
+from _stability_data import generate_dataset  # noqa: E402
+
+from goalrl.cli import main as goalrl_main  # noqa: E402
+from goalrl.vision.evaluate import EVAL_NAME, load_model, predict_images  # noqa: E402
+from goalrl.vision.loading import image_path, read_index  # noqa: E402
+from goalrl.vision.train import TrainConfig, fit  # noqa: E402
+
+EVAL_KEYS = {
+    "accuracy", "accuracy_per_group", "n", "n_per_group", "stable_fraction_per_group",
+    "majority_baseline_per_group", "data", "run", "goalrl_version", "model", "masks", "image_size",
+}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """64 balanced 4B-2D-Uni scenes at 32 px (32 train, 32 test), seed 0."""
+    root = tmp_path_factory.mktemp("vision") / "tiny-4b"
+    generate_dataset(root, 64, 32, seed=0, workers=1, groups=("4B-2D-Uni",), progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(tiny: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    run = tmp_path_factory.mktemp("runs") / "vgg"
+    cfg = TrainConfig(data=str(tiny), out=str(run), epochs=20, image_size=32, batch_size=16,
+                      seed=0, progress=False)
+    return run, fit(cfg)
+
+
+def test_smoke_training_beats_chance(trained: tuple[Path, dict]) -> None:
+    run, report = trained
+    assert report["n"] == 32
+    assert report["majority_baseline_per_group"] == {"4B-2D-Uni": 0.5}
+    assert report["accuracy"] >= 0.75
+    assert (run / "learning_curve.png").stat().st_size > 1000
+
+
+def test_eval_json_schema(trained: tuple[Path, dict]) -> None:
+    run, report = trained
+    on_disk = json.loads((run / EVAL_NAME).read_text())
+    assert set(on_disk) == EVAL_KEYS
+    assert on_disk == report
+    assert set(on_disk["accuracy_per_group"]) == {"4B-2D-Uni"}
+    assert 0.0 <= on_disk["accuracy_per_group"]["4B-2D-Uni"] <= 1.0
+
+
+def test_checkpoint_holds_provenance(trained: tuple[Path, dict]) -> None:
+    loaded = load_model(trained[0])
+    assert loaded.checkpoint["seed"] == 0
+    assert loaded.checkpoint["goalrl_version"]
+    assert loaded.config["model"] == "vgg" and loaded.image_size == 32 and not loaded.masks
+    assert len(loaded.checkpoint["history"]) == 20
+
+
+def test_predict_images_matches_evaluation(trained: tuple[Path, dict], tiny: Path) -> None:
+    run, report = trained
+    rows = [r for r in read_index(tiny) if r["split"] == "test"]
+    probs = predict_images(run, [image_path(tiny, r, mask=False) for r in rows])
+    assert probs.shape == (32,) and probs.dtype == np.float64
+    labels = np.array([int(r["stable"]) for r in rows])
+    assert ((probs >= 0.5) == labels).mean() == pytest.approx(report["accuracy"])
+    with pytest.raises(ValueError, match="trained on RGB images; got masks=True"):
+        predict_images(run, [image_path(tiny, rows[0], mask=True)], masks=True)
+
+
+def test_same_seed_same_model(tiny: Path, tmp_path: Path) -> None:
+    states = []
+    for name in ("a", "b"):
+        cfg = TrainConfig(data=str(tiny), out=str(tmp_path / name), epochs=1, image_size=32,
+                          model="resnet", seed=3, progress=False)
+        fit(cfg)
+        states.append(load_model(tmp_path / name).model.state_dict())
+    assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+
+
+def test_cli_train_eval_record_and_errors(tiny: Path, tmp_path: Path, capsys) -> None:
+    run = tmp_path / "cli-run"
+    args = ["vision", "train", "--data", str(tiny), "--out", str(run), "--epochs", "1",
+            "--image-size", "32", "--masks"]
+    assert goalrl_main(args) == 0
+    record = tmp_path / "eval.rrd"
+    assert goalrl_main(["vision", "eval", "--run", str(run), "--data", str(tiny),
+                        "--record", str(record)]) == 0
+    assert record.stat().st_size > 0
+    assert json.loads((run / EVAL_NAME).read_text())["masks"] is True
+    bad = ["vision", "train", "--data", str(tiny), "--out", str(tmp_path / "x"),
+           "--train-groups", "5B-2D-Uni"]
+    assert goalrl_main(bad) == 2
+    assert "groups not in dataset: ['5B-2D-Uni']; present: ['4B-2D-Uni']" in capsys.readouterr().err
+    assert goalrl_main(["vision", "eval", "--run", str(tmp_path / "none"), "--data", str(tiny)]) == 2
+    assert f"no checkpoint at {tmp_path / 'none' / 'model.pt'}" in capsys.readouterr().err
+
+
+def test_missing_dataset_is_a_clear_error(tmp_path: Path) -> None:
+    cfg = TrainConfig(data=str(tmp_path / "nothing"), out=str(tmp_path / "run"), progress=False)
+    with pytest.raises(FileNotFoundError, match="no dataset at .*nothing: .*metadata.jsonl is missing"):
+        fit(cfg)
