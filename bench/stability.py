@@ -26,11 +26,13 @@ import torch
 from tqdm import tqdm
 
 from goalrl.backends import make_backend
-from goalrl.scene import Scene, atomic_write_text
+from goalrl.scene import Block, Scene, atomic_write_text
 from goalrl.vision.towers import sample_tower, scene_rng
 
 SIZES = (4, 6, 10, 14)
 SIM_BACKENDS = ("pymunk", "pybullet")
+SIZE = (3.0, 1.0, 1.0)  # m: the paper's block, long side along x
+KNIFE_PERCENT = (-5, -3, -2, -1, -0.5, 0.5, 1, 2, 3, 5)  # % of the block length past the edge
 DISP_BINS = (0.0, 0.001, 0.01, 0.03, 0.05, 0.1, 0.2, 0.3, 1.0, 100.0)  # m: tau evidence bins
 OUT = Path(__file__).parent / "results" / "stability.json"
 
@@ -151,6 +153,52 @@ def summarize(label: str, runs: dict[tuple[str, str, int], Run], names: list[str
     }
 
 
+def knife_scenes() -> dict[str, Scene]:
+    """Knife edges: a combined centre of mass ``f`` (% of the 3 m block length) past an edge.
+
+    "overhang": one block on another. "stepped": three blocks stepped out over a base block, so
+    only the carried load of the base decides (each upper block alone sits well inside).
+    """
+    out: dict[str, Scene] = {}
+    for f in KNIFE_PERCENT:
+        x = 1.5 + 3 * f / 100  # where the combined centre of mass sits (edge at 1.5 m)
+        out[f"overhang {f:+g}%"] = Scene((Block((0, 0, 0.5), SIZE), Block((x, 0, 1.5), SIZE)))
+        step = x / 2  # upper blocks at step, 2 step, 3 step: their mean is 2 step = x
+        upper = tuple(Block((k * step, 0, 0.5 + k), SIZE) for k in (1, 2, 3))
+        out[f"stepped {f:+g}%"] = Scene((Block((0, 0, 0.5), SIZE), *upper))
+    return out
+
+
+def knife_table() -> list[dict[str, object]]:
+    """Every backend on every knife edge: label and full-run / early-exit max displacement."""
+    backends = {n: make_backend(n) for n in ("grid", *SIM_BACKENDS)}
+    rows: list[dict[str, object]] = []
+    for case, scene in knife_scenes().items():
+        row: dict[str, object] = {"case": case, "expected_stable": "-" in case.split()[1]}
+        for name, b in backends.items():
+            full, fast = b.check_stability(scene, early_exit=False), b.check_stability(scene)
+            row[name] = {"stable": full.stable, "early_stable": fast.stable,
+                         "max_disp_m": round(full.max_displacement, 4), "early_steps": fast.steps}
+        rows.append(row)
+    for b in backends.values():
+        b.close()
+    return rows
+
+
+def print_knife(rows: list[dict[str, object]]) -> None:
+    names = ("grid", *SIM_BACKENDS)
+    print("\n## knife edges (full run: stable / max displacement m; early-exit label)\n")
+    print("| case | expected | " + " | ".join(names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    for r in rows:
+        cells = []
+        for n in names:
+            c = r[n]
+            assert isinstance(c, dict)
+            cells.append(f"{c['stable']} / {c['max_disp_m']} ({c['early_stable']})")
+        print(f"| {r['case']} | {r['expected_stable']} | " + " | ".join(cells) + " |")
+
+
 def print_summary(s: dict) -> None:
     print(f"\n## {s['set']}\n")
     print("| backend | mode | blocks | towers | towers/s | towers/CPU-s | ms/tower | stable share |")
@@ -169,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="about 8x fewer towers")
     ap.add_argument("--per-group", type=int, default=None,
                     help="2D towers per group (8 groups; default 50, quick 6); 3D get 2/5 of it")
+    ap.add_argument("--knife-only", action="store_true", help="only the knife-edge table")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
@@ -176,6 +225,10 @@ def main(argv: list[str] | None = None) -> int:
     per2d = args.per_group or (6 if args.quick else 50)
     per3d = max(1, round(0.4 * per2d))
     t0 = time.perf_counter()
+    knives = knife_table()
+    print_knife(knives)
+    if args.knife_only:
+        return 0
     sets = [
         ("2D towers", towers("2D", ("Uni", "NonUni"), per2d, args.seed), ["grid", *SIM_BACKENDS]),
         ("3D towers", towers("3D", ("Uni",), per3d, args.seed), ["grid", "pybullet"]),
@@ -189,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "stability", "seed": args.seed, "quick": args.quick,
         "towers_per_group": {"2D": per2d, "3D": per3d},
         "python": platform.python_version(), "machine": platform.machine(),
-        "peak_rss_mb": round(peak_mb, 1), "sets": summaries,
+        "peak_rss_mb": round(peak_mb, 1), "knife_edges": knives, "sets": summaries,
     }
     atomic_write_text(args.out, json.dumps(report, indent=2))
     print(f"wrote {args.out}")

@@ -29,6 +29,15 @@ def overhang(fraction: float) -> Scene:
     return Scene((Block((0, 0, 0.5), SIZE), Block((1.5 + 3 * fraction, 0, 1.5), SIZE)))
 
 
+def stepped(fraction: float) -> Scene:
+    """Three blocks stepped out over a base; their combined centre is ``fraction`` past its edge.
+
+    Each upper block alone sits well inside its own support: only the carried load decides.
+    """
+    step = (1.5 + 3 * fraction) / 2
+    return Scene((Block((0, 0, 0.5), SIZE), *(Block((k * step, 0, 0.5 + k), SIZE) for k in (1, 2, 3))))
+
+
 def bridge(plank_x: float) -> Scene:
     """A plank over a 1 m wide pillar at x = -1 and a 0.4 m wide one at x = 0.2."""
     pillars = (Block((-1.0, 0, 0.5), CUBE), Block((0.2, 0, 0.5), (0.4, 1, 1)))
@@ -41,6 +50,8 @@ KNOWN = {
     "top block past its edge": (overhang(0.13), False),
     "top block 3% inside its edge": (overhang(-0.03), True),
     "top block 3% outside its edge": (overhang(0.03), False),
+    "carried load 3% inside the base edge": (stepped(-0.03), True),
+    "carried load 3% outside the base edge": (stepped(0.03), False),
     "bridge": (bridge(-0.4), True),
     "bridge loaded past its supports": (bridge(0.75), False),
     "floating block": (Scene((Block((0, 0, 1.5), SIZE),)), False),
