@@ -38,8 +38,9 @@ TABLE_HALF_EXTENTS = (0.6, 0.3, 0.36)  # m: half sizes of the table box (x, y, z
 TABLE_CENTER = (0.0, -0.1, -0.36)  # m: its top face is z = 0, its back edge clears the pedestal
 HZ = 1000  # Hz: the simulation rate (the stability label's rate)
 JOINT_FORCE = 300.0  # N m: the motors' maximum torque (holds the arm and a block against gravity)
-POSITION_GAIN = 0.05  # pybullet position-control gain (1/step)
-JOINT_TOLERANCE = 1e-3  # rad: a waypoint is reached when every arm joint is this close
+POSITION_GAIN = 0.1  # pybullet position-control gain (1/step)
+JOINT_TOLERANCE = 1e-3  # rad: the last waypoint is reached when every arm joint is this close
+PASS_TOLERANCE = 0.02  # rad: intermediate waypoints are passed this close (no stop at each)
 SETTLE_STEPS_MAX = 2000  # steps: give up on a waypoint after this long (2 s)
 WAYPOINT_SPACING = 0.01  # m: Cartesian spacing of the waypoints of a straight-line move
 GRASP_FORCE = 2000.0  # N: the maximum force of the fixed grasp constraint
@@ -128,7 +129,7 @@ class BaxterSim:
         start, goal = self.ee_position(), np.asarray(xyz, dtype=np.float64)
         n = max(1, math.ceil(float(np.linalg.norm(goal - start)) / spacing))
         for k in range(1, n + 1):
-            self._track(start + (goal - start) * k / n)
+            self._track(start + (goal - start) * k / n, JOINT_TOLERANCE if k == n else PASS_TOLERANCE)
         return float(np.linalg.norm(self.ee_position() - goal))
 
     def step(self, n: int = 1) -> None:
@@ -204,7 +205,7 @@ class BaxterSim:
             self.close()
 
     # ----------------------------------------------------------------- internals
-    def _track(self, xyz: np.ndarray) -> None:
+    def _track(self, xyz: np.ndarray, tolerance: float) -> None:
         """Solve IK for one waypoint and step under position control until the arm is there."""
         self._targets.update(self.ik.solve(xyz))
         ids = [self.joints[n] for n in self._targets]
@@ -217,7 +218,7 @@ class BaxterSim:
         for _ in range(SETTLE_STEPS_MAX // 10):
             self.step(10)
             now = np.array([self.joint_positions()[n] for n in RIGHT_ARM])
-            if np.abs(now - goal).max() < JOINT_TOLERANCE:
+            if np.abs(now - goal).max() < tolerance:
                 return
 
     def _joint_map(self) -> dict[str, int]:

@@ -24,10 +24,11 @@ REST_POSE = {
     "left_s0": -0.08, "left_s1": -1.0, "left_e0": -1.19, "left_e1": 1.94,
     "left_w0": 0.67, "left_w1": 1.03, "left_w2": -0.5,
 }
-NULL_SPACE_PASSES = 3  # IK passes with limits and rest poses (posture)
+NULL_SPACE_PASSES = 2  # IK passes with limits and rest poses (posture)
 PLAIN_PASSES = 5  # IK passes without them (accuracy), clipped to the limits
 INNER_ITERATIONS = 100  # pybullet's own iterations per pass
 RESIDUAL = 1e-5  # m: pybullet's stopping residual per pass
+CONVERGED = 2e-5  # m: stop the plain passes once the end effector is this close
 ARM_PREFIX = "right_"
 
 
@@ -55,6 +56,8 @@ class ArmIK:
             for k in range(NULL_SPACE_PASSES + PLAIN_PASSES):
                 q = self._pass(xyz, with_limits=k < NULL_SPACE_PASSES)
                 self.set_positions(np.clip(q, self.lower, self.upper))
+                if k >= NULL_SPACE_PASSES and self._miss(xyz) < CONVERGED:
+                    break
             solved = self.positions()
         finally:
             self._restore(saved)
@@ -66,7 +69,7 @@ class ArmIK:
         try:
             q = dict(zip(self.names, self.positions(), strict=True)) | self.solve(xyz)
             self.set_positions([q[n] for n in self.names])
-            return float(np.linalg.norm(self.ee_position() - np.asarray(xyz)))
+            return self._miss(xyz)
         finally:
             self._restore(saved)
 
@@ -94,6 +97,9 @@ class ArmIK:
             self.robot, self.ee, list(xyz), self.orientation, maxNumIterations=INNER_ITERATIONS,
             residualThreshold=RESIDUAL, physicsClientId=self.client, **kwargs,
         ))
+
+    def _miss(self, xyz: Numbers) -> float:
+        return float(np.linalg.norm(self.ee_position() - np.asarray(xyz)))
 
     def _save(self) -> list[tuple[float, float]]:
         states = p.getJointStates(self.robot, self.ids, physicsClientId=self.client)

@@ -19,7 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from goalrl.backends._monitor import default_tau
-from goalrl.backends.baxter import HZ, BaxterSim
+from goalrl.backends.baxter import BaxterSim
+from goalrl.backends.baxter_carry import (
+    CHECK_SECONDS,
+    StepLog,
+    carry_block,
+    check_by_physics,
+    log_step,
+)
 from goalrl.scene import Block, Scene
 
 CELL = 0.03  # m: one grid cell = one block height
@@ -29,14 +36,7 @@ BLOCK_CELLS = {"lying": (5, 1), "standing": (1, 5)}  # (width, height) in cells
 BLOCK_DEPTH_CELLS = 2  # l:w:h = 5:2:1
 MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}
 CLEARANCE = 0.02  # m: travel height above the grid's top when approaching a spawn cell
-RETREAT = 0.05  # m: lift of the empty gripper after a release
 PARK_HEIGHT = 0.1  # m: where the arm waits above the grid during the final check
-DESCENT_STEP = 0.0005  # m: lowering increment while looking for contact before a release
-DESCENT_MAX = 0.005  # m: lower at most this far below the intended cell
-CONTACT_DISTANCE = 1e-4  # m: a contact point at most this far apart counts as touching
-RELEASE_SETTLE = 0.2  # s: simulated after each release before the gripper retreats
-CHECK_SECONDS = 2.0  # s: the paper's stability simulation
-
 
 @dataclass(frozen=True)
 class StackingLayout:
@@ -73,21 +73,6 @@ class BlockPlan:
 
     orientation: str
     path: tuple[tuple[int, int], ...]
-
-
-@dataclass
-class StepLog:
-    """State after one executed step: sim time (s), what happened, robot and block poses."""
-
-    time: float
-    event: str
-    block: int
-    cell: tuple[int, int] | None
-    joints: dict[str, float]
-    ee: np.ndarray
-    centers: np.ndarray
-    quaternions: np.ndarray
-    frame: np.ndarray | None = None
 
 
 @dataclass
@@ -139,11 +124,8 @@ def execute_stacking_episode(
     logs: list[StepLog] = []
     placed = np.array([_place_one(sim, plan, layout, k, logs, frame_every)
                        for k, plan in enumerate(plans)])
-    top = layout.rows * layout.cell + PARK_HEIGHT
-    sim.move_to((*sim.ee_position()[:2], top))
-    sim.step(round(check_seconds * HZ))
-    final, _ = sim.block_poses()
-    _log(sim, logs, "checked", len(plans) - 1, None, frame_every is not None)
+    final = check_by_physics(sim, layout.rows * layout.cell + PARK_HEIGHT, check_seconds)
+    log_step(sim, logs, "checked", len(plans) - 1, None, frame_every is not None)
     tau = default_tau(intended)
     errors = np.linalg.norm(final - intended.centers, axis=1)
     settle = np.linalg.norm(final - placed, axis=1)
@@ -155,39 +137,12 @@ def _place_one(sim: BaxterSim, plan: BlockPlan, layout: StackingLayout, k: int,
                logs: list[StepLog], frame_every: int | None) -> np.ndarray:
     """Spawn, carry and release block ``k``; return its centre (3,) m at the release."""
     blocks = [layout.block(plan.orientation, c) for c in plan.path]
-    grasp = [np.array(b.center) + (0.0, 0.0, b.size[2] / 2) for b in blocks]
+
+    def log(event: str, i: int) -> None:
+        log_step(sim, logs, event, k, plan.path[i], _due(frame_every, len(logs)))
+
     travel = layout.rows * layout.cell + CLEARANCE
-    sim.move_to((*sim.ee_position()[:2], max(travel, sim.ee_position()[2])))
-    sim.move_to((*grasp[0][:2], travel))
-    sim.move_to(grasp[0])
-    sim.pick(sim.add_block(blocks[0].size, blocks[0].center))
-    _log(sim, logs, "spawn", k, plan.path[0], _due(frame_every, len(logs)))
-    for cell, xyz in zip(plan.path[1:], grasp[1:], strict=True):
-        sim.move_to(xyz)
-        _log(sim, logs, "move", k, cell, _due(frame_every, len(logs)))
-    _lower_until_contact(sim, grasp[-1])
-    released = sim.block_poses()[0][k]
-    sim.release()
-    sim.step(round(RELEASE_SETTLE * HZ))
-    _log(sim, logs, "release", k, plan.path[-1], _due(frame_every, len(logs)))
-    sim.move_to(sim.ee_position() + (0.0, 0.0, RETREAT))
-    return released
-
-
-def _lower_until_contact(sim: BaxterSim, xyz: np.ndarray) -> None:
-    """Lower the held block from ``xyz`` in small steps until it touches something."""
-    assert sim.held is not None
-    depth = 0.0
-    while not sim.touching(sim.held, CONTACT_DISTANCE) and depth < DESCENT_MAX:
-        depth += DESCENT_STEP
-        sim.move_to(xyz - (0.0, 0.0, depth))
-
-
-def _log(sim: BaxterSim, logs: list[StepLog], event: str, block: int,
-         cell: tuple[int, int] | None, frame: bool) -> None:
-    centers, quats = sim.block_poses()
-    logs.append(StepLog(sim.steps / HZ, event, block, cell, sim.joint_positions(),
-                        sim.ee_position(), centers, quats, sim.grab_frame() if frame else None))
+    return carry_block(sim, blocks[0].size, [np.array(b.center) for b in blocks], travel, log)
 
 
 def _due(every: int | None, n: int) -> bool:
