@@ -38,7 +38,7 @@ def _add_train(rl_sub: Any) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="grid")
     p.add_argument("--steps", type=int, default=None, help="total training steps (scales schedule)")
     p.add_argument("--epochs", type=int, default=100)
-    p.add_argument("--n-envs", type=int, default=16, help="envs per collector batch")
+    p.add_argument("--n-envs", type=int, default=64, help="envs per collector batch")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--record", default=None, metavar="FILE.rrd", help="record test episodes")
     p.add_argument("--no-progress", action="store_true")

@@ -48,10 +48,10 @@ class TrainConfig:
     anneal_epochs: int = 20
     eps_start: float = 1.0
     eps_end: float = 0.1
-    n_envs: int = 16  # envs stepped together in one collector batch
-    frames_per_batch: int = 64  # env steps per collector iteration
-    updates_per_batch: int = 8  # learner steps per collector iteration (1 per 8 env steps)
-    batch_size: int = 64
+    n_envs: int = 64  # envs stepped together in one collector batch
+    frames_per_batch: int = 256  # env steps per collector iteration (4 steps of each env)
+    updates_per_batch: int = 4  # learner steps per collector iteration (1 per 64 env steps)
+    batch_size: int = 128
     learning_starts: int | None = None  # env steps before the first update (default 1 % of steps)
     lr: float = 1e-3
     gamma: float = 0.9

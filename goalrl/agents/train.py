@@ -161,7 +161,8 @@ def _run_epochs(
         bar.update(cfg.frames_per_batch)
         egreedy.eps.data.fill_(epsilon_at(cfg, frames))
         if frames >= int(cfg.learning_starts or 0) and len(buffer) >= cfg.batch_size:
-            losses += [learner.update(buffer.sample()) for _ in range(cfg.updates_per_batch)]
+            big = buffer.sample(cfg.batch_size * cfg.updates_per_batch)  # one call, k minibatches
+            losses += [learner.update(mb) for mb in big.split(cfg.batch_size)]
         while frames >= (len(history) + 1) * int(cfg.epoch_steps or 1) and len(history) < cfg.epochs:
             metrics, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
             history.append(_epoch_row(len(history), frames, egreedy, metrics, losses, tic))
