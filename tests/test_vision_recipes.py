@@ -1,0 +1,57 @@
+"""Every stability recipe at smoke scale on one shared tiny 16-group dataset: results files."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recipes"))
+from _stability_common import SCALES, paper_value, parse_args, scale_of  # noqa: E402
+from _stability_data import generate_dataset  # noqa: E402
+
+from goalrl.vision.towers import SCENE_GROUPS  # noqa: E402
+
+RECIPES = {
+    "stability_intra_group": 12,
+    "stability_cross_group": 2,
+    "stability_generalization": 17,
+    "stability_cam": 4,
+}
+
+
+@pytest.fixture(scope="module")
+def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The smoke dataset where the recipes look for it, generated once for all recipes."""
+    base = tmp_path_factory.mktemp("recipes")
+    smoke = SCALES["smoke"]
+    data = base / "data" / f"stability-smoke-n{smoke.per_group}-s0"
+    generate_dataset(data, smoke.per_group, smoke.render_size, seed=0, workers=1, progress=False)
+    return {"data": base / "data", "runs": base / "runs", "out": base / "results"}
+
+
+@pytest.mark.parametrize("name", list(RECIPES))
+def test_recipe_smoke(name: str, roots: dict[str, Path]) -> None:
+    recipe = importlib.import_module(name)
+    argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs-root",
+            str(roots["runs"]), "--out-dir", str(roots["out"])]
+    assert recipe.main(argv) == 0
+    payload = json.loads((roots["out"] / f"{name}.json").read_text())
+    assert len(payload["rows"]) == RECIPES[name]
+    assert payload["config"]["scale"] == "smoke"
+    assert (roots["out"] / f"{name}.md").read_text().startswith("# ")
+    for row in payload["rows"]:
+        assert all(v is None or -1.0 <= v <= 100.0 for v in row["ours"].values())
+    if name == "stability_cam":
+        assert (roots["out"] / "stability_cam.png").stat().st_size > 1000
+
+
+def test_paper_tables_and_scale_overrides() -> None:
+    assert paper_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-2D-Uni") == 76.4
+    assert paper_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-3D-Uni") is None
+    args = parse_args("x", ["--scale", "paper", "--epochs", "3"])
+    assert scale_of(args).per_group == 1000 and scale_of(args).epochs == 3
+    assert len(SCENE_GROUPS) == 16
