@@ -108,13 +108,13 @@ class GoalGymEnv(gym.Env):
         return arr.reshape(*arr.shape[:-1], *self.grid_shape) if self.flat else arr
 
     def _obs(self, td: TensorDict) -> dict[str, np.ndarray]:
-        shape = self.observation_space["observation"].shape
+        shape = (-1,) if self.flat else self.grid_shape
         return {k: td[k][0].numpy().reshape(shape).copy() for k in GRID_KEYS}
 
     def _info(self, td: TensorDict, previous: np.ndarray | None) -> dict[str, Any]:
         info: dict[str, Any] = {}
         for key in td.keys():  # noqa: SIM118 (iterating a TensorDict walks its batch)
-            if key not in _INFO_SKIP and key != "action":
+            if isinstance(key, str) and key not in _INFO_SKIP and key != "action":
                 value = td[key][0]
                 info[key] = value.item() if value.numel() == 1 else value.numpy().copy()
         if previous is not None:
