@@ -71,3 +71,20 @@ def test_same_seed_same_pixels():
     a = sb.render_test_scene(3, np.random.default_rng(1))
     b = sb.render_test_scene(3, np.random.default_rng(1))
     assert np.array_equal(a.image, b.image) and np.array_equal(a.background, b.background)
+
+
+@pytest.mark.slow
+def test_baxter_places_a_stable_candidate_and_fails_an_unstable_one(scene0):
+    from goalrl.backends.baxter_place import LANDING_TOLERANCE, place_block
+
+    surface = top_surface(foreground_mask(scene0.image, scene0.background))
+    cands = make_candidates(surface, sb.block_pixels(scene0.camera, surface))
+    good = sb.candidate_block(scene0.structure, scene0.camera, cands[0])
+    r = place_block(scene0.structure, good, np.random.default_rng(0), jitter=0.0)
+    assert r.success and len(r.attempts) == 1
+    assert r.attempts[0].landed_error < LANDING_TOLERANCE
+    bad = sb.candidate_block(scene0.structure, scene0.camera, cands[8])
+    r = place_block(scene0.structure, bad, np.random.default_rng(0), attempts=2)
+    assert not r.success and len(r.attempts) == 2
+    assert r.attempts[0].structure_displacement > r.tau
+    assert not np.array_equal(r.attempts[0].offset, r.attempts[1].offset)
