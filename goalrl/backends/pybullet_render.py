@@ -74,9 +74,21 @@ class TinyRendererClient:
         """Render ``scene`` (or its blocks moved to ``poses`` = centres (N, 3), quats (N, 4) xyzw)."""
         bodies = self._build(scene)
         if poses is not None:
-            for body, c, q in zip(bodies, poses[0], poses[1], strict=True):
-                p.resetBasePositionAndOrientation(body, c.tolist(), q.tolist(), physicsClientId=self.client)
+            self._move(bodies, poses)
         return self._capture(camera, bodies, with_mask)
+
+    def draw_before_after(
+        self, scene: Scene, camera: CameraSpec, poses: tuple[np.ndarray, np.ndarray]
+    ) -> tuple[Frame, np.ndarray]:
+        """The before frame (with mask) and the after frame's RGB, building the bodies once."""
+        bodies = self._build(scene)
+        before = self._capture(camera, bodies, with_mask=True)
+        self._move(bodies, poses)
+        return before, self._capture(camera, bodies, with_mask=False).rgb
+
+    def _move(self, bodies: list[int], poses: tuple[np.ndarray, np.ndarray]) -> None:
+        for body, c, q in zip(bodies, poses[0], poses[1], strict=True):
+            p.resetBasePositionAndOrientation(body, c.tolist(), q.tolist(), physicsClientId=self.client)
 
     def _build(self, scene: Scene) -> list[int]:
         p.resetSimulation(physicsClientId=self.client)

@@ -108,10 +108,10 @@ class Renderer:
         """Before frame + mask of ``scene``; the after frame when ``final_poses`` (centres (N, 3) m,
         quaternions (N, 4) xyzw) are given. Both frames use the same camera (framed on ``scene``)."""
         camera = frame_camera(scene, self.size)
-        before: Frame = self._client.draw(scene, camera)
-        after = None
-        if final_poses is not None:
-            after = self._client.draw(scene, camera, final_poses, with_mask=False).rgb
+        if final_poses is None:
+            before: Frame = self._client.draw(scene, camera)
+            return RenderedScene(before.rgb, before.mask, None)
+        before, after = self._client.draw_before_after(scene, camera, final_poses)
         return RenderedScene(before.rgb, before.mask, after)
 
     def close(self) -> None:
