@@ -94,7 +94,8 @@ def test_cli_train_eval_record_and_errors(tiny: Path, tmp_path: Path, capsys) ->
     record = tmp_path / "eval.rrd"
     assert goalrl_main(["vision", "eval", "--run", str(run), "--data", str(tiny),
                         "--record", str(record)]) == 0
-    assert record.stat().st_size > 0
+    assert _recorded_steps(record) == {"vision/image": 32, "vision/cam": 32, "vision/p_stable": 32,
+                                       "vision/label": 32}
     assert json.loads((run / EVAL_NAME).read_text())["masks"] is True
     bad = ["vision", "train", "--data", str(tiny), "--out", str(tmp_path / "x"),
            "--train-groups", "5B-2D-Uni"]
@@ -108,3 +109,16 @@ def test_missing_dataset_is_a_clear_error(tmp_path: Path) -> None:
     cfg = TrainConfig(data=str(tmp_path / "nothing"), out=str(tmp_path / "run"), progress=False)
     with pytest.raises(FileNotFoundError, match="no dataset at .*nothing: .*metadata.jsonl is missing"):
         fit(cfg)
+
+
+def _recorded_steps(path: Path) -> dict[str, int]:
+    """Distinct ``step`` values per vision entity in an .rrd file."""
+    import rerun as rr
+
+    steps: dict[str, set[int]] = {}
+    for chunk in rr.chunk.RrdReader(str(path)).stream():
+        batch = chunk.to_record_batch()
+        if "step" in batch.schema.names and chunk.entity_path.strip("/").startswith("vision"):
+            col = batch.column(batch.schema.names.index("step")).to_pylist()
+            steps.setdefault(chunk.entity_path.strip("/"), set()).update(col)
+    return {k: len(v) for k, v in steps.items()}

@@ -111,20 +111,24 @@ def record_predictions(
     """
     import rerun as rr
 
-    rr.init("goalrl-vision-eval", spawn=False)
+    rec = rr.RecordingStream("goalrl-vision-eval")
     path.parent.mkdir(parents=True, exist_ok=True)
-    rr.save(str(path))
+    rec.save(str(path))
     for start in range(0, len(split), batch_size):
         batch = split.images[start : start + batch_size]
         cams = class_activation_maps(model, batch.float() / 255.0).numpy()
         for j, cam in enumerate(cams):
-            i = start + j
-            image = to_hwc(batch[j])
-            rr.set_time("step", sequence=i)
-            rr.log("vision/image", rr.Image(image))
-            rr.log("vision/cam", rr.Image(overlay(image, cam)))
-            rr.log("vision/p_stable", rr.Scalars(float(probs[i])))
-            truth = "stable" if int(split.labels[i]) == 1 else "unstable"
-            rr.log("vision/label", rr.TextLog(f"{split.ids[i]} {split.groups[i]}: {truth}, "
-                                              f"P(stable)={probs[i]:.3f}"))
-    rr.disconnect()
+            _log_one(rec, start + j, to_hwc(batch[j]), cam, split, float(probs[start + j]))
+    rec.flush()
+    rec.disconnect()
+
+
+def _log_one(rec, i: int, image: np.ndarray, cam: np.ndarray, split: TensorSplit, p: float) -> None:
+    import rerun as rr
+
+    rec.set_time("step", sequence=i)
+    rec.log("vision/image", rr.Image(image))
+    rec.log("vision/cam", rr.Image(overlay(image, cam)))
+    rec.log("vision/p_stable", rr.Scalars(p))
+    truth = "stable" if int(split.labels[i]) == 1 else "unstable"
+    rec.log("vision/label", rr.TextLog(f"{split.ids[i]} {split.groups[i]}: {truth}, P(stable)={p:.3f}"))
