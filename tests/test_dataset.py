@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from PIL import Image
 
 from goalrl.cli import main
 from goalrl.vision.dataset import GenerateConfig, TowerDataset, generate, split_of
@@ -164,3 +165,13 @@ def test_foreign_folder_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"is not empty and holds no goalrl dataset \(no metadata.json\)$"):
         generate(tmp_path, TINY, workers=1, progress=False)
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_contact_sheet_of_towers_with_labels(tiny: Path, tmp_path: Path) -> None:
+    from goalrl.vision.figures import contact_sheet
+
+    out = contact_sheet(tiny, tmp_path / "sheet.png", n=4)
+    with Image.open(out) as img:
+        assert img.size == (400, 440)  # 2 x 2 tiles of 2 in at 100 dpi, plus the title
+    with pytest.raises(FileNotFoundError, match=r"^no tower dataset at "):
+        contact_sheet(tmp_path, tmp_path / "x.png")

@@ -109,7 +109,9 @@ def sample_labelled(
         clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
         stable_seen += int(result.stable)
         if want is None or result.stable == want:
+            t2 = time.perf_counter()
             result = _run_to_the_end(backend, scene, config, result)
+            clock["simulate"] += time.perf_counter() - t2
             if want is None or result.stable == want:
                 return scene, result, attempt, stable_seen
     label = "stable" if want else "unstable"
