@@ -36,7 +36,7 @@ class Scale:
 
 SCALES = {
     "smoke": Scale(per_group=4, render_size=32, image_size=32, epochs=1, intra_epochs=1),
-    "default": Scale(per_group=300, render_size=128, image_size=64, epochs=12, intra_epochs=30),
+    "default": Scale(per_group=300, render_size=128, image_size=64, epochs=12, intra_epochs=20),
     "paper": Scale(per_group=1000, render_size=128, image_size=64, epochs=15, intra_epochs=30),
 }
 
