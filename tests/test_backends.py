@@ -190,6 +190,9 @@ def three_d_cases() -> dict[str, tuple[Scene, bool]]:
         "crossed top block": (Scene((column(1).blocks[0], Block((0, 0, 1.5), SIZE, turned))), True),
         "turned plank over two pillars": (Scene((*pillars, Block((0, 0, 1.5), SIZE, turned))), True),
         "plank past the pillars": (Scene((*pillars, Block((0, 1.9, 1.5), SIZE, turned))), False),
+        "plank loaded past two pillars": (Scene((
+            Block((0, -1, 0.5), CUBE), Block((0, 0.2, 0.5), (1, 0.4, 1)),
+            Block((0, 0.75, 1.5), SIZE, turned))), False),
         "top block off its support in depth": (
             Scene((column(1).blocks[0], Block((0, 0.7, 1.5), SIZE))), False),
     }
@@ -200,6 +203,11 @@ def three_d_cases() -> dict[str, tuple[Scene, bool]]:
 def test_3d_known_answers(name: str, case: str) -> None:
     scene, stable = three_d_cases()[case]
     assert make_backend(name).check_stability(scene).stable is stable
+
+
+@pytest.mark.parametrize("case", ["turned plank over two pillars", "plank loaded past two pillars"])
+def test_3d_bridges_go_to_the_lp(case: str) -> None:
+    assert analytic_stable(three_d_cases()[case][0])[1] == "lp"
 
 
 def test_load_scene_builds_ground_and_boxes_in_block_order() -> None:
