@@ -88,3 +88,32 @@ def test_baxter_places_a_stable_candidate_and_fails_an_unstable_one(scene0):
     assert not r.success and len(r.attempts) == 2
     assert r.attempts[0].structure_displacement > r.tau
     assert not np.array_equal(r.attempts[0].offset, r.attempts[1].offset)
+
+
+def test_evaluate_scene_prediction_only(scene0, tmp_path):
+    from goalrl.vision.single_block_eval import evaluate_scene, summarize
+
+    result = evaluate_scene(scene0, lambda paths: [1.0] * len(paths), tmp_path)
+    summary = summarize(result)
+    truth = [o.truth for o in result.outcomes]
+    assert summary["horizontal"]["prediction_accuracy"] == pytest.approx(np.mean(truth[:9]))
+    assert summary["horizontal"]["oracle_accuracy"] == 1.0
+    assert summary["vertical"]["manipulation_success"] is None
+    assert summary["horizontal"]["com_baseline_stable"] == 1
+
+
+@pytest.mark.slow
+def test_evaluate_scene_end_to_end_with_baxter(scene0, tmp_path):
+    from goalrl.vision.single_block_eval import evaluate_scene, summarize
+
+    def first_only(paths):  # predicts only the left-most horizontal candidate stable
+        return [1.0] + [0.0] * (len(paths) - 1)
+
+    result = evaluate_scene(scene0, first_only, tmp_path, rng=np.random.default_rng(0))
+    summary = summarize(result)
+    placed = [o for o in result.outcomes if o.placed is not None]
+    assert len(placed) == 1 and placed[0].placed and placed[0].truth
+    h = summary["horizontal"]
+    assert h["successful_placements"] == 1
+    assert h["manipulation_success"] == pytest.approx(1 / h["ground_truth_stable"])
+    assert summary["vertical"]["successful_placements"] == 0
