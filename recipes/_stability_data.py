@@ -72,9 +72,10 @@ def fallback_generate(
     splits = {g: split_of(config, g) for g in groups}
     jobs = [(root, config, g, i, splits[g][i]) for i in range(per_group) for g in groups
             if not (root / "records" / f"{scene_id(g, i)}.json").is_file()]
-    atomic_write_text(root / "metadata.json", json.dumps(
-        {"config": config.to_dict(), "seed": seed, "goalrl_version": __version__,
-         "writer": "recipes/_stability_data.py fallback (goalrl.vision.scene_job)"}, indent=2))
+    if not (root / "metadata.json").is_file():  # keep the writer's own, if it started this folder
+        atomic_write_text(root / "metadata.json", json.dumps(
+            {"config": config.to_dict(), "seed": seed, "goalrl_version": __version__,
+             "writer": "recipes/_stability_data.py fallback (goalrl.vision.scene_job)"}, indent=2))
     if workers == 1:
         for job in tqdm(jobs, unit="scene", disable=not progress):
             _job(job)
@@ -86,9 +87,14 @@ def fallback_generate(
     rebuild_index(root)
 
 
-def rebuild_index(root: Path) -> int:
-    """Write images/metadata.jsonl from the finished records (group order, then index)."""
+def rebuild_index(root: Path, max_index: int | None = None) -> int:
+    """Write images/metadata.jsonl from the finished records (group order, then index).
+
+    ``max_index``: keep only scenes with index < max_index (the same first scenes of every group).
+    """
     rows = [json.loads(p.read_text()) for p in (root / "records").glob("*.json")]
+    if max_index is not None:
+        rows = [r for r in rows if r["index"] < max_index]
     order = {g: k for k, g in enumerate(SCENE_GROUPS)}
     rows.sort(key=lambda r: (order[r["group"]], r["index"]))
     text = "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows)
@@ -98,16 +104,17 @@ def rebuild_index(root: Path) -> int:
 
 def generate_dataset(
     root: Path, per_group: int, image_size: int, seed: int, workers: int,
-    groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True,
+    groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True, interleave: bool = False,
 ) -> None:
-    """The team's writer if it imports, else the fallback above."""
+    """The team's writer if it imports (and ``interleave`` is off), else the fallback above."""
     try:
         from goalrl.vision.dataset import GenerateConfig, generate
     except ImportError:
         fallback_generate(root, per_group, image_size, seed, workers, groups, progress)
         return
-    if (root / "records").is_dir() and not (root / "summary.json").is_file():
-        # A folder the fallback started: finish it the same way.
+    if interleave or ((root / "records").is_dir() and not (root / "summary.json").is_file()):
+        # Interleaved order (every group grows evenly, so a stopped run is still usable), or a
+        # folder the fallback started: the fallback finishes it with the same scenes and split.
         fallback_generate(root, per_group, image_size, seed, workers, groups, progress)
         return
     config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed)
@@ -122,11 +129,13 @@ def main() -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--rebuild-index", action="store_true", help="only rebuild metadata.jsonl")
+    p.add_argument("--max-index", type=int, default=None, help="with --rebuild-index: first N/group")
+    p.add_argument("--interleave", action="store_true", help="grow every group evenly (fallback)")
     a = p.parse_args()
     if a.rebuild_index:
-        print(f"{rebuild_index(a.out)} rows")
+        print(f"{rebuild_index(a.out, a.max_index)} rows")
         return 0
-    generate_dataset(a.out, a.per_group, a.image_size, a.seed, a.workers)
+    generate_dataset(a.out, a.per_group, a.image_size, a.seed, a.workers, interleave=a.interleave)
     return 0
 
 
