@@ -123,16 +123,24 @@ class TargetStackingEnv(GoalEnvBase):
         # |background AND target| and d(background) (Manhattan), kept incrementally
         self.bg_overlap, self.bg_distance = zeros(), zeros()
         self.overlap, self.distance = zeros(), zeros()  # the same for the current state
+        self.desired = torch.zeros(n, h, w, dtype=torch.uint8)  # target grid per env
+        self.size = torch.ones(n)  # target cells per env, float32
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = self.reset_mask(tensordict)
         if mask.any():
-            self.target[mask] = self.randint(len(self.pool), int(mask.sum()))
+            target = self.target.clone()
+            target[mask] = self.randint(len(self.pool), int(mask.sum()))
+            # out of place: the tensors handed out in the previous TensorDict stay unchanged
+            self.target, self.placed = target, self.placed.masked_fill(mask, 0)
+            self.desired = self.pool_grids.index_select(0, target).view(self.n_envs, *self.grid_size)
+            self.size = self.pool_size.index_select(0, target).float()
+            self.steps = self.steps.masked_fill(mask, 0)
             self.background.masked_fill_(mask.unsqueeze(1), 0)
             self.codes.masked_fill_(mask.unsqueeze(1), 0)
-            for t in (self.placed, self.steps, self.bg_overlap, self.bg_distance):
-                t.masked_fill_(mask, 0)
+            self.bg_overlap.masked_fill_(mask, 0)
+            self.bg_distance.masked_fill_(mask, 0)
             self._spawn(mask)
         false = torch.zeros(self.n_envs, dtype=torch.bool)
         return self._observe(false, false, false)
@@ -163,7 +171,7 @@ class TargetStackingEnv(GoalEnvBase):
         self.cells = torch.where(moved.unsqueeze(1), cells, self.cells)
         release = moved & self._supported()
         collapse, finished, blocked = self._release(release)
-        self.steps += 1
+        self.steps = self.steps + 1
         out = self._observe(collision | blocked, collapse, finished)
         out.set("reward", self._reward(prev_overlap, prev_distance, out.get("is_success")))
         return out
@@ -196,7 +204,7 @@ class TargetStackingEnv(GoalEnvBase):
     def _target_sums(self, cells: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """int64 [N] (target cells, summed distance map) under ``cells`` [N, 5], zero off ``mask``."""
         flat = (self.target * self.background.shape[1]).unsqueeze(1) + cells
-        packed = self._packed[flat].sum(dim=1) * mask.long()
+        packed = torch.take(self._packed, flat).sum(dim=1) * mask.long()
         return packed % PACK, packed // PACK
 
     def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -215,7 +223,7 @@ class TargetStackingEnv(GoalEnvBase):
         overlap, distance = self._target_sums(self.cells, stands)
         self.bg_overlap += overlap
         self.bg_distance += distance
-        self.placed += stands.long()
+        self.placed = self.placed + stands.long()
         self.active &= ~release
         finished = stands & (self.placed >= self.n_blocks)
         spawn = stands & ~finished
@@ -230,26 +238,25 @@ class TargetStackingEnv(GoalEnvBase):
         fg_overlap, fg_distance = self._target_sums(self.cells, self.active)
         self.overlap = self.bg_overlap + fg_overlap
         self.distance = self.bg_distance + fg_distance
-        size = self.pool_size[self.target]
         # every target has n_blocks blocks, so a full background equals the target iff it covers it
-        success = finished & (self.bg_overlap == size)
+        success = finished & (self.bg_overlap == self.size)
         terminated = collision | collapse | finished
         truncated = (self.steps >= self.max_steps) & ~terminated
         col = lambda t: t.unsqueeze(1)  # noqa: E731
         out = {
             "observation": state,
             "achieved_goal": state.clone(),
-            "desired_goal": self.pool_grids[self.target].view(n, h, w),
-            "overlap_ratio": col(self.overlap.float() / size.float()),
+            "desired_goal": self.desired,  # replaced (never modified) on reset
+            "overlap_ratio": col(self.overlap.float() / self.size),
             "is_success": col(success),
             "collision": col(collision),
             "collapse": col(collapse),
             "terminated": col(terminated),
             "truncated": col(truncated),
             "done": col(terminated | truncated),
-            "episode_steps": col(self.steps.clone()),
-            "blocks_placed": col(self.placed.clone()),
-            "target_index": col(self.target.clone()),
+            "episode_steps": col(self.steps),  # never modified in place
+            "blocks_placed": col(self.placed),
+            "target_index": col(self.target),
         }
         return TensorDict(out, batch_size=self.batch_size)
 

@@ -1,0 +1,168 @@
+"""Env throughput: steps/s of the batched envs, the Gymnasium adapter and TorchRL's GymEnv of it.
+
+Every configuration steps with uniformly random actions (pre-drawn from a seeded generator) and
+auto-reset, as a collector does (``step_and_maybe_reset``), on one torch thread. Peak memory is
+the process's peak resident set so far (``ru_maxrss``); configurations run smallest first, so each
+row's peak includes its own. Also (issue 7 item 6) TargetStackingEnv steps/s per physics backend
+at N=64 with the stability cache on and off.
+
+    .venv/bin/python bench/envs.py            # full table, writes bench/results/envs.json
+    .venv/bin/python bench/envs.py --quick    # a smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from goalrl.scene import atomic_write_text
+
+RESULTS = Path(__file__).parent / "results" / "envs.json"
+SIZES = (1, 64, 1024, 16384)
+ADAPTER_SIZES = (1, 64)  # one Python object per env: throughput is flat in N beyond this
+CORES = {"stacking": ("goalrl/TargetStacking-v0", {"n_blocks": 3}), "navigation": ("goalrl/GridNavigation-v0", {"size": 5})}
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int = 3) -> float:
+    """Env steps per second of ``step(i)`` (one call = ``n_envs`` env steps) over ``seconds``."""
+    for i in range(warmup):
+        step(i)
+    calls, start = 0, time.perf_counter()
+    while calls < 5 or time.perf_counter() - start < seconds:
+        step(warmup + calls)
+        calls += 1
+    return calls * n_envs / (time.perf_counter() - start)
+
+
+def make_core(env: str, n: int, **kwargs):
+    from goalrl.envs import GridNavigationEnv, TargetStackingEnv
+
+    _, defaults = CORES[env]
+    cls = TargetStackingEnv if env == "stacking" else GridNavigationEnv
+    return cls(batch_size=[n], seed=0, **{**defaults, **kwargs})
+
+
+def bench_batched(env: str, n: int, seconds: float, **kwargs) -> dict:
+    core = make_core(env, n, **kwargs)
+    gen = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, len(core.action_names), (64, n), generator=gen)
+    state = {"td": core.reset()}
+
+    def step(i: int) -> None:
+        _, state["td"] = core.step_and_maybe_reset(state["td"].set("action", actions[i % 64]))
+
+    row = {"steps_per_s": timed(step, n, seconds)}
+    if hasattr(core, "cache_stats"):
+        row["cache_hit_rate"] = round(core.cache_stats.hit_rate, 4)
+        row["backend_calls"] = core.cache_stats.misses
+    return row
+
+
+def bench_adapter(env: str, n: int, seconds: float) -> dict:
+    import gymnasium as gym
+
+    import goalrl.envs.gym  # noqa: F401  (registers the ids)
+
+    env_id, kwargs = CORES[env]
+    venv = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n)])
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, venv.single_action_space.n, size=(64, n))
+    rate = timed(lambda i: venv.step(actions[i % 64]), n, seconds)
+    venv.close()
+    return {"steps_per_s": rate}
+
+
+def bench_torchrl_gymenv(env: str, n: int, seconds: float) -> dict:
+    from torchrl.envs import GymEnv
+
+    import goalrl.envs.gym  # noqa: F401
+
+    env_id, kwargs = CORES[env]
+    wrapped = GymEnv(env_id, num_envs=n, **kwargs) if n > 1 else GymEnv(env_id, **kwargs)
+    state = {"td": wrapped.reset()}
+
+    def step(i: int) -> None:
+        td = state["td"].set("action", wrapped.action_spec.rand())
+        _, state["td"] = wrapped.step_and_maybe_reset(td)
+
+    rate = timed(step, n, seconds)
+    wrapped.close()
+    return {"steps_per_s": rate}
+
+
+def throughput_rows(sizes: tuple[int, ...], adapter_sizes: tuple[int, ...], seconds: float) -> list[dict]:
+    jobs = [("batched", e, n) for e in CORES for n in sizes]
+    jobs += [(k, e, n) for k in ("gymnasium", "torchrl_gymenv") for e in CORES for n in adapter_sizes]
+    jobs.sort(key=lambda j: j[2])
+    run = {"batched": bench_batched, "gymnasium": bench_adapter, "torchrl_gymenv": bench_torchrl_gymenv}
+    rows = []
+    for kind, env, n in tqdm(jobs, desc="throughput"):
+        row = {"kind": kind, "env": env, "backend": "grid" if env == "stacking" else None, "n_envs": n}
+        row.update(run[kind](env, n, seconds))
+        row["peak_rss_mb"] = round(peak_rss_mb(), 1)
+        rows.append(row)
+    return rows
+
+
+def backend_rows(backends: tuple[str, ...], seconds: float) -> list[dict]:
+    rows = []
+    for backend in tqdm(backends, desc="backends"):
+        for cache in (True, False):
+            row = {"kind": "batched", "env": "stacking", "backend": backend, "n_envs": 64, "cache": cache}
+            row.update(bench_batched("stacking", 64, seconds, backend=backend, cache=cache))
+            row["peak_rss_mb"] = round(peak_rss_mb(), 1)
+            rows.append(row)
+    return rows
+
+
+def print_table(rows: list[dict]) -> None:
+    print(f"{'kind':15} {'env':10} {'backend':8} {'cache':5} {'N':>6} {'steps/s':>12} {'hit':>6} {'peak MB':>8}")
+    for r in rows:
+        hit = r.get("cache_hit_rate")
+        print(
+            f"{r['kind']:15} {r['env']:10} {r['backend'] or '-':8} {str(r.get('cache', '-')):5} "
+            f"{r['n_envs']:>6} {r['steps_per_s']:>12,.0f} {'' if hit is None else f'{hit:.3f}':>6} "
+            f"{r['peak_rss_mb']:>8.0f}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="N = 1, 64 only, short timings")
+    parser.add_argument("--seconds", type=float, default=2.0, help="timing window per row")
+    parser.add_argument("--backends", default="grid,pymunk,pybullet", help="for the N=64 cache rows")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    seconds = 0.3 if args.quick else args.seconds
+    sizes = (1, 64) if args.quick else SIZES
+    rows = throughput_rows(sizes, (1,) if args.quick else ADAPTER_SIZES, seconds)
+    rows += backend_rows(tuple(args.backends.split(",")), seconds)
+    print_table(rows)
+    meta = {
+        "torch_threads": torch.get_num_threads(), "load_average": os.getloadavg(),
+        "cpu_count": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__,
+        "seconds_per_row": seconds, "policy": "uniform random actions, auto-reset (step_and_maybe_reset)",
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    atomic_write_text(args.out, json.dumps({"meta": meta, "rows": rows}, indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
