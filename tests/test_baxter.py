@@ -13,6 +13,7 @@ from goalrl.backends.baxter_stacking import (
     execute_stacking_episode,
     path_from_moves,
 )
+from goalrl.robot_recording import read_robot_recording, record_robot
 
 IK_TOLERANCE = 0.002  # m: controlled end-effector error after a move (measured ~0.5 mm)
 KINEMATIC_TOLERANCE = 1e-4  # m: IK solution error before control (measured ~0.01 mm)
@@ -66,7 +67,7 @@ def test_bad_plan_is_refused_before_anything_moves(sim):
         execute_stacking_episode(sim, [BlockPlan("lying", ((5, 3), (5, 4)))])
 
 
-def test_two_lying_blocks_stacked_centred_are_built_and_stand():
+def test_two_lying_blocks_stacked_centred_are_built_and_stand(tmp_path):
     with BaxterSim() as s:
         plans = [BlockPlan("lying", path_from_moves((3, 3), ["right"] * 2 + ["down"] * 3)),
                  BlockPlan("lying", path_from_moves((7, 3), ["left"] * 2 + ["down"] * 2))]
@@ -77,6 +78,10 @@ def test_two_lying_blocks_stacked_centred_are_built_and_stand():
     assert [lg.event for lg in r.logs].count("release") == 2
     assert all(set(RIGHT_ARM) <= set(lg.joints) for lg in r.logs)
     assert any(lg.frame is not None for lg in r.logs)
+    counts = record_robot(tmp_path / "ep.rrd", [r.logs], [r.intended.sizes / 2])
+    rows = read_robot_recording(tmp_path / "ep.rrd")
+    assert rows["robot/joints/right_s0"] == counts["steps"] == len(r.logs)
+    assert rows["robot/camera"] == counts["frames"] > 0
 
 
 def test_overhanging_block_is_placed_but_falls():
