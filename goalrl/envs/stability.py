@@ -113,6 +113,17 @@ class StabilityCache:
         scene = scene_of(placements, self.grid_size)
         return bool(self.backend.check_stability(scene, **self.check_kwargs).stable)
 
+    def structures(self) -> list[tuple[list[int], bool]]:
+        """Every cached structure as (block codes, stable), in key order."""
+        out = []
+        for key, value in zip(self.keys.tolist(), self.values.tolist(), strict=True):
+            codes = []
+            while key:
+                key, code = divmod(key, self.base)
+                codes.append(code)
+            out.append(([c for c in codes if c], bool(value)))
+        return out
+
     def close(self) -> None:
         if self._backend is not None:
             self._backend.close()

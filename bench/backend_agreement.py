@@ -1,0 +1,120 @@
+"""Do the grid, pymunk and pybullet backends agree on target-stacking placements? (issue 7 item 2)
+
+Structures: every prefix of every pool target, plus the distinct structures a uniformly random
+policy releases in TargetStackingEnv (2-4 blocks, grid backend, the env's default grid), until
+``--random`` of them are collected. Each structure is judged by all backends; every disagreement is
+printed with its geometry (blocks as orient@(row, col) and the grid) and written to
+bench/results/backend_agreement.json.
+
+    nice -n 10 .venv/bin/python bench/backend_agreement.py --random 10000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from goalrl.backends import make_backend
+from goalrl.envs import TargetStackingEnv
+from goalrl.envs.blocks import ORIENT_NAMES, decode, encode, paint, scene_of
+from goalrl.envs.targets import DEFAULT_GRID_SIZE, TARGET_POOLS
+from goalrl.scene import atomic_write_text
+
+RESULTS = Path(__file__).parent / "results" / "backend_agreement.json"
+BACKENDS = ("grid", "pymunk", "pybullet")
+
+
+def pool_structures(grid_size: tuple[int, int]) -> list[tuple[str, list[int]]]:
+    """(label, block codes) of every prefix of every pool target."""
+    out = []
+    for n, pool in sorted(TARGET_POOLS.items()):
+        for t in pool:
+            codes = [encode(*p, grid_size) for p in t.placements(grid_size)]
+            out += [(f"{t.name}[:{k}]", codes[:k]) for k in range(1, n + 1)]
+    return out
+
+
+def random_structures(count: int, seed: int, n_envs: int = 256) -> list[tuple[str, list[int]]]:
+    """Distinct structures released by a random policy, spread over the 2-4 block pools.
+
+    Each pool size is asked for an equal share of what is still missing (2 blocks make only a few
+    hundred distinct structures; 3 and 4 make up the rest).
+    """
+    found: dict[tuple[int, ...], str] = {}
+    gen = torch.Generator().manual_seed(seed)
+    sizes = (2, 3, 4)
+    for i, n_blocks in enumerate(sizes):
+        goal = len(found) + -(-(count - len(found)) // (len(sizes) - i))
+        env = TargetStackingEnv(n_blocks=n_blocks, batch_size=[n_envs], seed=seed + n_blocks)
+        td = env.reset()
+        for step in range(1, 5001):
+            action = torch.randint(0, 3, (n_envs,), generator=gen)
+            _, td = env.step_and_maybe_reset(td.set("action", action))
+            if step % 50 and step < 5000:
+                continue
+            for codes, _ in env.stability.structures():
+                found.setdefault(tuple(sorted(codes)), f"random-{n_blocks}")
+            if len(found) >= goal:
+                break
+    return [(label, list(codes)) for codes, label in list(found.items())[:count]]
+
+
+def judge(structures: list[tuple[str, list[int]]], grid_size: tuple[int, int]) -> list[dict]:
+    backends = {name: make_backend(name) for name in BACKENDS}
+    rows = []
+    for label, codes in tqdm(structures, desc="structures"):
+        placements = [decode(c, grid_size) for c in codes]
+        scene = scene_of(placements, grid_size)
+        verdicts = {name: bool(b.check_stability(scene).stable) for name, b in backends.items()}
+        rows.append({"label": label, "placements": placements, **verdicts})
+    for b in backends.values():
+        b.close()
+    return rows
+
+
+def describe(row: dict, grid_size: tuple[int, int]) -> str:
+    blocks = ", ".join(f"{ORIENT_NAMES[o]}@({r},{c})" for o, r, c in row["placements"])
+    grid = paint(row["placements"], grid_size)
+    art = "\n".join("    " + "".join("#" if v else "." for v in line) for line in grid)
+    verdicts = " ".join(f"{b}={'stable' if row[b] else 'collapse'}" for b in BACKENDS)
+    return f"{row['label']}: {blocks}\n  {verdicts}\n{art}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--random", type=int, default=10000, help="random placements to add")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    grid_size = DEFAULT_GRID_SIZE
+    start = time.perf_counter()
+    structures = pool_structures(grid_size) + random_structures(args.random, args.seed)
+    rows = judge(structures, grid_size)
+    disagree = [r for r in rows if len({r[b] for b in BACKENDS}) > 1]
+    for r in disagree:
+        print(describe(r, grid_size))
+    pool_rows = [r for r in rows if not r["label"].startswith("random")]
+    summary = {
+        "structures": len(rows), "pool_prefixes": len(pool_rows),
+        "pool_disagreements": sum(len({r[b] for b in BACKENDS}) > 1 for r in pool_rows),
+        "disagreements": len(disagree),
+        "stable_fraction": {b: sum(r[b] for r in rows) / len(rows) for b in BACKENDS},
+        "pairwise_agreement": {
+            f"{a}-{b}": sum(r[a] == r[b] for r in rows) / len(rows)
+            for i, a in enumerate(BACKENDS) for b in BACKENDS[i + 1 :]
+        },
+        "seconds": round(time.perf_counter() - start, 1), "seed": args.seed, "grid_size": list(grid_size),
+    }
+    print(json.dumps(summary, indent=2))
+    atomic_write_text(args.out, json.dumps({"summary": summary, "disagreements": disagree}, indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
