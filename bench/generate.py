@@ -8,7 +8,7 @@ its workers are not our children), peak resident memory, and the dataset digest 
 equal bytes). It projects the paper's scale (16 groups x 1000 scenes) at 224 px on this machine
 from the 2-worker wall rate and from CPU per scene / cores. Writes bench/results/generate.json.
 
-    .venv/bin/python bench/generate.py [--per-group 3] [--per-group-800 1] [--no-ray]
+    .venv/bin/python bench/generate.py [--per-group 3] [--per-group-800 2] [--no-ray]
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def projection(cases: list[dict[str, Any]], cores: int) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-group", type=int, default=3, help="scenes per group at 224 px")
-    parser.add_argument("--per-group-800", type=int, default=1, help="scenes per group at 800 px")
+    parser.add_argument("--per-group-800", type=int, default=2, help="scenes per group at 800 px")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray cases")
     parser.add_argument("--out", default="bench/results/generate.json")
