@@ -73,10 +73,10 @@ def prepare_folder(root: Path, config: GenerateConfig) -> None:
     elif root.is_dir() and any(p for p in root.iterdir() if not _is_temporary(p)):
         raise ValueError(f"{root} is not empty and holds no goalrl dataset (no {METADATA_NAME})")
     remove_temporaries(root)
+    if not meta_path.is_file():  # first, so a run killed right after still resumes
+        atomic_write_text(meta_path, json.dumps(want, indent=2, sort_keys=True) + "\n")
     for sub in SUBFOLDERS:
         (root / sub).mkdir(parents=True, exist_ok=True)
-    if not meta_path.is_file():
-        atomic_write_text(meta_path, json.dumps(want, indent=2, sort_keys=True) + "\n")
 
 
 def _check_same(root: Path, have: dict[str, Any], want: dict[str, Any]) -> None:
