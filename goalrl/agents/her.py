@@ -54,5 +54,4 @@ def make_her_buffer(cfg: TrainConfig, storage: LazyTensorStorage) -> HERReplayBu
         strategy="future",
         achieved_goal_key=NEXT_ACHIEVED,
         storage=storage,
-        batch_size=cfg.batch_size,
     )

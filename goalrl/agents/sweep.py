@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,10 +39,20 @@ def run_seeds(
     runs = []
     for seed in seeds:
         out = root / label.replace(" ", "_").replace("+", "-") / f"seed{seed}"
-        res = train(dataclasses.replace(cfg, seed=seed), out, progress=progress)
+        run_cfg = dataclasses.replace(cfg, seed=seed)
+        res = cached_result(run_cfg, out) or train(run_cfg, out, progress=progress)
         runs.append({k: res[k] for k in ("success_rate", "overlap_ratio", "final_success_rate",
                                            "best_epoch", "wall_time_s", "steps_per_s", "seed")})
     return summarize_seeds(label, runs)
+
+
+def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
+    """A finished run's results.json when its config equals ``cfg`` (so sweeps can resume)."""
+    path = out / "results.json"
+    if not path.is_file():
+        return None
+    res = json.loads(path.read_text())
+    return res if res.get("config") == cfg.resolved().to_dict() else None
 
 
 def summarize_seeds(label: str, runs: list[dict[str, Any]]) -> SeedSummary:

@@ -92,7 +92,7 @@ def make_buffer(cfg: TrainConfig) -> TensorDictReplayBuffer:
     storage = LazyTensorStorage(int(cfg.buffer_size or 0))
     if cfg.her:
         return make_her_buffer(cfg, storage)
-    return TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
+    return TensorDictReplayBuffer(storage=storage)
 
 
 def make_collector(

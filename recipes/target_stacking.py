@@ -1,0 +1,94 @@
+"""Recipe: target stacking with DQN, GDQN, GDQN+OR, GDQN+DT (the paper's table) plus GDQN+HER and
+GDQN+DT+HER (ours), for 2 / 3 / 4 blocks; SR and OR of the best test epoch, mean ± std over seeds.
+
+Paper SR: DQN 0.70/0.43/0.00, GDQN 0.72/0.67/0.17, GDQN+OR 0.77/0.63/0.55, GDQN+DT 0.78/0.65/0.56;
+OR: DQN 0.70/0.43/0.03, GDQN 0.82/0.76/0.41, GDQN+OR 0.84/0.86/0.73, GDQN+DT 0.88/0.83/0.79.
+Finished runs are reused (same config -> same result), so a sweep can be resumed or extended with
+``--blocks`` / ``--variants``; the table holds every cell that has all its seeds.
+
+    python recipes/target_stacking.py --scale paper --blocks 2 --variants gdqn+dt+her
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from goalrl.agents.config import TrainConfig
+from goalrl.agents.sweep import recipe_parser, run_seeds
+from goalrl.results import Row, write_results
+
+NAME = "target_stacking"
+# variant -> (agent, reward, her)
+VARIANTS = {
+    "dqn": ("dqn", "sparse", False),
+    "gdqn": ("gdqn", "sparse", False),
+    "gdqn+or": ("gdqn", "overlap", False),
+    "gdqn+dt": ("gdqn", "distance", False),
+    "gdqn+her": ("gdqn", "sparse", True),
+    "gdqn+dt+her": ("gdqn", "distance", True),
+}
+PAPER_SR = {"dqn": (0.70, 0.43, 0.00), "gdqn": (0.72, 0.67, 0.17),
+            "gdqn+or": (0.77, 0.63, 0.55), "gdqn+dt": (0.78, 0.65, 0.56)}
+PAPER_OR = {"dqn": (0.70, 0.43, 0.03), "gdqn": (0.82, 0.76, 0.41),
+            "gdqn+or": (0.84, 0.86, 0.73), "gdqn+dt": (0.88, 0.83, 0.79)}
+BLOCKS = (2, 3, 4)
+STEPS = {"smoke": 1_000, "default": 200_000, "paper": 1_000_000}
+
+
+def config_for(scale: str, variant: str, blocks: int) -> TrainConfig:
+    """Run config of one cell (paper: 100 epochs of 10 000 steps, test epochs of 1000)."""
+    agent, reward, her = VARIANTS[variant]
+    cfg = TrainConfig(env="stacking", blocks=blocks, agent=agent, reward=reward, her=her,
+                      steps=STEPS[scale])
+    if scale == "smoke":
+        return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
+    return cfg
+
+
+def paper_value(table: dict[str, tuple[float, ...]], variant: str, blocks: int) -> float | None:
+    return table[variant][BLOCKS.index(blocks)] if variant in table else None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = recipe_parser(__doc__.splitlines()[0])
+    p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts")
+    p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    blocks = [int(b) for b in args.blocks.split(",")]
+    variants = args.variants.split(",")
+    unknown = sorted(set(variants) - set(VARIANTS)) + sorted({str(b) for b in blocks} - {"2", "3", "4"})
+    if unknown:
+        raise SystemExit(f"unknown variant or block count: {', '.join(unknown)}")
+    start, rows, cells = time.perf_counter(), [], {}
+    seeds = list(range(args.seeds))
+    for n in blocks:
+        for variant in variants:
+            cfg = config_for(args.scale, variant, n)
+            s = run_seeds(cfg, seeds, Path(args.runs) / f"{NAME}_{args.scale}",
+                          label=f"{n} blocks {variant}", progress=not args.no_progress)
+            rows.append(Row(f"{n} blocks {variant.upper()}",
+                            {"SR": s.success_rate, "OR": s.overlap_ratio},
+                            {"SR": paper_value(PAPER_SR, variant, n), "OR": paper_value(PAPER_OR, variant, n)},
+                            {"SR": s.success_rate_std, "OR": s.overlap_ratio_std or 0.0}))
+            cells[f"{n} {variant}"] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
+            print(f"{n} blocks {variant}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f}, "
+                  f"OR {s.overlap_ratio:.3f}")
+    notes = (f"Scale {args.scale} ({STEPS[args.scale]} training steps per run), {len(seeds)} seeds; "
+             "SR/OR of the best test epoch (as the paper), mean ± std over seeds. "
+             "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal.")
+    write_results(NAME, rows, title="Target stacking: success rate (SR) and overlap ratio (OR)",
+                  out_dir=args.results, config={"scale": args.scale, "seeds": seeds, "blocks": blocks,
+                                                "variants": variants},
+                  wall_time_s=time.perf_counter() - start, notes=notes, extra={"cells": cells})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
