@@ -17,6 +17,7 @@ from goalrl.vision.scene_job import GenerateConfig, SceneOutput, generate_scene
 
 EXECUTORS = ("local", "ray")
 INFLIGHT_PER_WORKER = 4  # scenes queued per worker: keeps workers busy, memory bounded
+PARENT_POLL_S = 0.5  # s: how often pool workers check that the driver is still alive
 Job = tuple[str, int, str]  # (group, index, split)
 
 
@@ -33,7 +34,8 @@ def run_jobs(
 
 def _run_pool(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iterator[SceneOutput]:
     # spawn: workers start clean (no inherited engine clients or threads from the parent).
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(workers, ctx, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
         pending: set[Future[SceneOutput]] = set()
         todo = iter(jobs)
         try:
@@ -50,6 +52,19 @@ def _run_pool(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iter
         finally:
             for fut in pending:
                 fut.cancel()
+
+
+def _exit_with(parent: int) -> None:
+    """Pool initializer: end this worker when ``parent`` dies (kill -9 leaves no orphans)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="goalrl-parent-watch").start()
 
 
 def _run_ray(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iterator[SceneOutput]:
