@@ -23,7 +23,8 @@ import numpy as np
 import pybullet as p
 
 from goalrl.backends.baxter_ik import ArmIK
-from goalrl.backends.pybullet3d import LATERAL_FRICTION, configure, read_poses
+from goalrl.backends.pybullet3d import LATERAL_FRICTION, add_block, configure, read_poses
+from goalrl.scene import Block
 
 URDF_SUFFIX = "baxter_description/urdf/baxter.urdf"
 EE_LINK = "right_gripper"
@@ -95,6 +96,7 @@ class BaxterSim:
         self.steps = 0
         self._targets = dict(zip(self.ik.names, self.ik.rest, strict=True))
         self.ik.set_positions(self.ik.rest)
+        self._command()
 
     # ----------------------------------------------------------------- queries
     def joint_positions(self) -> dict[str, float]:
@@ -141,9 +143,6 @@ class BaxterSim:
     # ----------------------------------------------------------------- grasping
     def add_block(self, size: Point, center: Point) -> int:
         """Create a wooden box (full ``size`` m, axis aligned) at ``center`` (m); return its id."""
-        from goalrl.backends.pybullet3d import add_block
-        from goalrl.scene import Block
-
         body = add_block(self.client, Block(center=tuple(center), size=tuple(size)))  # type: ignore[arg-type]
         for link in self._gripper_links():
             p.setCollisionFilterPair(self.robot, body, link, -1, 0, physicsClientId=self.client)
@@ -208,18 +207,22 @@ class BaxterSim:
     def _track(self, xyz: np.ndarray, tolerance: float) -> None:
         """Solve IK for one waypoint and step under position control until the arm is there."""
         self._targets.update(self.ik.solve(xyz))
-        ids = [self.joints[n] for n in self._targets]
-        p.setJointMotorControlArray(
-            self.robot, ids, p.POSITION_CONTROL, targetPositions=list(self._targets.values()),
-            forces=[JOINT_FORCE] * len(ids), positionGains=[POSITION_GAIN] * len(ids),
-            physicsClientId=self.client,
-        )
+        self._command()
         goal = np.array([self._targets[n] for n in RIGHT_ARM])
         for _ in range(SETTLE_STEPS_MAX // 10):
             self.step(10)
             now = np.array([self.joint_positions()[n] for n in RIGHT_ARM])
             if np.abs(now - goal).max() < tolerance:
                 return
+
+    def _command(self) -> None:
+        """Send the joint targets to the position controllers of every movable joint."""
+        ids = [self.joints[n] for n in self._targets]
+        p.setJointMotorControlArray(
+            self.robot, ids, p.POSITION_CONTROL, targetPositions=list(self._targets.values()),
+            forces=[JOINT_FORCE] * len(ids), positionGains=[POSITION_GAIN] * len(ids),
+            physicsClientId=self.client,
+        )
 
     def _joint_map(self) -> dict[str, int]:
         n = p.getNumJoints(self.robot, physicsClientId=self.client)

@@ -10,10 +10,11 @@ centre-of-mass x, per configuration) and the analytic oracle (grid backend) as a
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from goalrl.backends.baxter_carry import StepLog
 from goalrl.backends.grid import analytic_stable
 from goalrl.scene import Block, Scene
 from goalrl.vision import single_block as sb
@@ -35,7 +36,8 @@ STABLE_THRESHOLD = 0.5  # P(stable) at or above which a candidate is predicted s
 class CandidateOutcome:
     """One candidate: its pixel placement, world block, P(stable), truths and Baxter's result.
 
-    placed: None when not attempted (predicted unstable), else whether an attempt succeeded.
+    placed: None when not attempted (predicted unstable), else whether an attempt succeeded;
+    logs: Baxter's step logs of all its attempts, one after another.
     """
 
     candidate: Candidate
@@ -45,6 +47,7 @@ class CandidateOutcome:
     oracle: bool
     placed: bool | None = None
     attempts: int = 0
+    logs: list[StepLog] = field(default_factory=list)
 
     @property
     def predicted(self) -> bool:
@@ -66,16 +69,19 @@ class SceneOutcome:
 
 
 def evaluate_scene(scene: sb.TestScene, scorer: Scorer, out_dir: str | os.PathLike[str],
-                   rng: np.random.Generator | None = None, attempts: int = 3) -> SceneOutcome:
+                   rng: np.random.Generator | None = None, attempts: int = 3,
+                   max_placements: int | None = None,
+                   frame_every: int | None = None) -> SceneOutcome:
     """Candidates of ``scene`` scored by ``scorer``; Baxter places the predicted-stable ones when
-    ``rng`` is given (execution noise), else nothing is placed."""
+    ``rng`` is given (execution noise), at most ``max_placements`` of them (None: all, in
+    candidate order), grabbing camera frames when ``frame_every`` is set."""
     mask = foreground_mask(scene.image, scene.background)
     surface = top_surface(mask)
     cands = make_candidates(surface, sb.block_pixels(scene.camera, surface))
     scores = score_candidates(mask, cands, scorer, out_dir)
     outcomes = [_outcome(scene, c, s) for c, s in zip(cands, scores, strict=True)]
     if rng is not None:
-        _place_predicted(scene.structure, outcomes, rng, attempts)
+        _place_predicted(scene.structure, outcomes, rng, attempts, max_placements, frame_every)
     return SceneOutcome(scene.index, surface, outcomes, _com_choice(scene.structure, outcomes),
                         rng is not None)
 
@@ -92,6 +98,7 @@ def summarize(result: SceneOutcome) -> dict[str, dict[str, float | int | None]]:
             "prediction_accuracy": float(np.mean([o.predicted == o.truth for o in rows])),
             "oracle_accuracy": float(np.mean([o.oracle == o.truth for o in rows])),
             "ground_truth_stable": stable,
+            "attempted": sum(o.placed is not None for o in rows),
             "successful_placements": success,
             "manipulation_success": success / stable if success is not None and stable else None,
             "com_baseline_stable": int(rows[result.com_choice[config]].truth),
@@ -106,13 +113,15 @@ def _outcome(scene: sb.TestScene, cand: Candidate, p_stable: float) -> Candidate
 
 
 def _place_predicted(structure: Scene, outcomes: list[CandidateOutcome],
-                     rng: np.random.Generator, attempts: int) -> None:
+                     rng: np.random.Generator, attempts: int, max_placements: int | None,
+                     frame_every: int | None) -> None:
     from goalrl.backends.baxter_place import place_block  # loads Baxter: only when placing
 
-    for o in outcomes:
-        if o.predicted:
-            r = place_block(structure, o.block, rng, attempts=attempts)
-            o.placed, o.attempts = r.success, len(r.attempts)
+    chosen = [o for o in outcomes if o.predicted][:max_placements]
+    for o in chosen:
+        r = place_block(structure, o.block, rng, attempts=attempts, frame_every=frame_every)
+        o.placed, o.attempts = r.success, len(r.attempts)
+        o.logs = [log for a in r.attempts for log in a.logs]
 
 
 def _com_choice(structure: Scene, outcomes: list[CandidateOutcome]) -> dict[str, int]:

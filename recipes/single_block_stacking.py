@@ -1,0 +1,179 @@
+"""Single-block stacking (paper, "Prediction on Real World Data" and "Manipulation Test").
+
+Six single-layer test structures are built in pybullet and photographed with a look unlike the
+training renders (painted blocks, jittered 4:3 camera, lighting change, noise) plus the empty
+scene; background subtraction gives the foreground mask, the top-most horizontal surface gives 9
+horizontal and 5 vertical candidate placements, and the mask-trained stability classifier scores
+each candidate's mask. Ground truth: pybullet (2 s, tau). Baxter (simulated) places every
+candidate predicted stable, up to 3 attempts. Baselines: the analytic oracle (grid backend) and
+placing at the structure's centre of mass. The model is the generalization recipe's mask run of
+the same scale when it exists (else one is trained here). Writes results/single_block_stacking.json,
+.md, one figure per scene (candidates coloured by prediction and by ground truth) and a rerun
+recording of Baxter placing (results/single_block_stacking.rrd).
+
+    python recipes/single_block_stacking.py --scale smoke|default|paper [--run RUN]
+        [--scenes 0,1,..] [--max-placements N] [--no-robot]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from _stability_common import ensure_data, parse_args, recipe_config, scale_of, train_eval  # noqa: E402
+
+from goalrl.results import Row, write_results  # noqa: E402
+from goalrl.robot_recording import record_robot  # noqa: E402
+from goalrl.vision import single_block as sb  # noqa: E402
+from goalrl.vision.evaluate import CHECKPOINT_NAME, predict_images  # noqa: E402
+from goalrl.vision.placement import CONFIGURATIONS  # noqa: E402
+from goalrl.vision.single_block_eval import SceneOutcome, evaluate_scene, summarize  # noqa: E402
+
+NAME = "single_block_stacking"
+SHORT = {"horizontal": "H", "vertical": "V"}
+# Paper, Table "Results for real world test": per scene (H, V) prediction accuracy (%) and
+# manipulation success (%) with (successful / all ground-truth-stable placements).
+PAPER_PRED = ((66.7, 100.0), (66.7, 60.0), (88.9, 100.0), (77.8, 80.0), (100.0, 40.0), (66.7, 60.0))
+PAPER_MANI = ((80.0, 100.0), (66.7, 100.0), (66.7, 100.0), (66.7, 66.7), (100.0, 25.0), (0.0, 0.0))
+PAPER_OVERALL_PRED = 78.6
+SMOKE_SCENES = "0"
+SMOKE_PLACEMENTS = 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, opts = _parse(argv)
+    scale = scale_of(args)
+    start = time.perf_counter()
+    run = opts.run or _model_run(args, scale.epochs)
+    streams = np.random.default_rng(args.seed).spawn(len(sb.STRUCTURES))  # one per scene
+    scenes = _scene_list(opts.scenes or (SMOKE_SCENES if args.scale == "smoke" else None))
+    max_place = opts.max_placements or (SMOKE_PLACEMENTS if args.scale == "smoke" else None)
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in scenes:
+            rng = streams[i]
+            scene = sb.render_test_scene(i, rng)
+            out = evaluate_scene(scene, lambda ps: predict_images(run, ps, masks=True),
+                                 Path(tmp) / f"scene{i}", None if opts.no_robot else rng,
+                                 max_placements=max_place, frame_every=1)
+            results.append(out)
+            _figure(scene, out, args.out_dir / f"{NAME}_scene{i}.png")
+            print(f"scene {i}: {summarize(out)}")
+    rows = [row for out in results for row in _rows(out)] + [_overall(results)]
+    recording = _record(results, args.out_dir / f"{NAME}.rrd")
+    write_results(
+        NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
+        config={**_config(args, scale), "run": str(run), "scenes": scenes,
+                "max_placements": max_place, "robot": not opts.no_robot},
+        wall_time_s=time.perf_counter() - start, notes=_notes(max_place, opts.no_robot),
+        out_dir=args.out_dir,
+        extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording},
+    )
+    return 0
+
+
+def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Namespace]:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--run", type=Path, default=None, help="a mask-trained model run")
+    pre.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
+    pre.add_argument("--max-placements", type=int, default=None, help="per scene")
+    pre.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
+    known, rest = pre.parse_known_args(argv)
+    return parse_args(__doc__.splitlines()[0], rest), known
+
+
+def _scene_list(text: str | None) -> list[int]:
+    return list(range(len(sb.STRUCTURES))) if text is None else [int(t) for t in text.split(",")]
+
+
+def _model_run(args: argparse.Namespace, epochs: int) -> Path:
+    """The generalization recipe's mask run of this scale, or a new one trained here."""
+    shared = args.runs_root / f"stability_generalization-{args.scale}" / "mask"
+    if (shared / CHECKPOINT_NAME).is_file():
+        return shared
+    data = ensure_data(args, scale_of(args))
+    train_eval(args, data, "mask", NAME, None, None, epochs, masks=True)
+    return args.runs_root / f"{NAME}-{args.scale}" / "mask"
+
+
+def _config(args: argparse.Namespace, scale) -> dict:
+    data = args.data or (args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}")
+    return recipe_config(args, scale, data) if (Path(data) / "images").is_dir() else {
+        "scale": args.scale, "seed": args.seed, "model": args.model}
+
+
+def _rows(out: SceneOutcome) -> list[Row]:
+    s = summarize(out)
+    rows = []
+    for k, config in enumerate(CONFIGURATIONS):
+        c = s[config]
+        mani = c["manipulation_success"]
+        ours = {"prediction": round(100 * float(c["prediction_accuracy"] or 0), 1),
+                "manipulation": None if mani is None else round(100 * float(mani), 1),
+                "oracle": round(100 * float(c["oracle_accuracy"] or 0), 1),
+                "CoM stable": c["com_baseline_stable"]}
+        paper = {"prediction": PAPER_PRED[out.index][k], "manipulation": PAPER_MANI[out.index][k]}
+        label = f"scene {out.index + 1} {SHORT[config]} ({c['successful_placements']}/{c['ground_truth_stable']})"
+        rows.append(Row(label, ours, paper))
+    return rows
+
+
+def _overall(results: list[SceneOutcome]) -> Row:
+    outcomes = [o for r in results for o in r.outcomes]
+    pred = 100 * float(np.mean([o.predicted == o.truth for o in outcomes]))
+    oracle = 100 * float(np.mean([o.oracle == o.truth for o in outcomes]))
+    return Row("all candidates", {"prediction": round(pred, 1), "oracle": round(oracle, 1)},
+               {"prediction": PAPER_OVERALL_PRED})
+
+
+def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:
+    """Test photo | candidates by prediction | by ground truth (green stable, red unstable)."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    axes[0].imshow(scene.image)
+    axes[0].set_title(f"scene {out.index + 1}")
+    for ax, title, key in ((axes[1], "predicted", "predicted"), (axes[2], "ground truth", "truth")):
+        ax.imshow(scene.image)
+        for o in out.outcomes:
+            c = o.candidate
+            ok = getattr(o, key)
+            ax.add_patch(plt.Rectangle((c.x0, c.y0), c.x1 - c.x0, c.y1 - c.y0, fill=False,
+                                       edgecolor="tab:green" if ok else "tab:red", lw=0.8))
+        ax.set_title(title)
+    for ax in axes:
+        ax.axis("off")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _record(results: list[SceneOutcome], path: Path) -> dict[str, int]:
+    runs = [o.logs for r in results for o in r.outcomes if o.logs]
+    halves = [np.array([*[np.array(b.size) / 2 for b in sb.build_structure(r.index).blocks],
+                        np.array(o.block.size) / 2])
+              for r in results for o in r.outcomes if o.logs]
+    if not runs:
+        return {"runs": 0, "steps": 0, "frames": 0}
+    return record_robot(path, runs, halves, title="Baxter places the predicted-stable candidates")
+
+
+def _notes(max_place: int | None, no_robot: bool) -> str:
+    robot = ("Baxter was not run (--no-robot): manipulation is empty." if no_robot else
+             f"Baxter placed at most {max_place} predicted-stable candidates per scene, so "
+             "manipulation success is a lower bound." if max_place else
+             "Baxter placed every predicted-stable candidate (up to 3 attempts, 2 mm noise).")
+    return ("Scenes are simulated (pybullet) with a changed look, not the paper's photographs. "
+            "Labels: (successful / ground-truth-stable placements). 'oracle' = analytic grid "
+            "backend's accuracy against pybullet; 'CoM stable' = 1 when the candidate nearest the "
+            f"structure's centre of mass is stable. {robot}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
