@@ -98,16 +98,28 @@ def test_ray_gives_the_same_bytes(tmp_path: Path, monkeypatch) -> None:
 
 def _start_cli(out: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "goalrl.cli", "data", "generate", "--out", str(out), *TINY_ARGS,
-           "--workers", "1", "--no-progress"]
+           "--workers", "2", "--no-progress"]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def test_resume_after_kill_9_completes_identically(tmp_path: Path) -> None:
+def _children(pid: int) -> list[int]:
+    return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+def test_resume_after_kill_9_completes_identically_and_leaves_no_worker(tmp_path: Path) -> None:
     out = tmp_path / "killed"
     proc = _start_cli(out)
     deadline = time.monotonic() + 60
     while not list((out / "records").glob("*.json")) and time.monotonic() < deadline:
         time.sleep(0.005)
+    workers = _children(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert 0 < len(list((out / "records").glob("*.json"))) < 8  # killed mid-run
@@ -115,6 +127,7 @@ def test_resume_after_kill_9_completes_identically(tmp_path: Path) -> None:
     (out / "images" / "metadata.jsonl").write_text('{"id": "4B-2D-Uni-00000"}\n{"trunc')
     assert main(["data", "generate", "--out", str(out), *TINY_ARGS, "--workers", "1", "--no-progress"]) == 0
     assert dataset_digest(out) == GOLDEN  # complete, no duplicate row, no temporary left
+    assert len(workers) >= 2 and not any(_alive(w) for w in workers)  # the pool went with its driver
 
 
 def test_rerun_of_a_finished_dataset_changes_nothing(tiny: Path) -> None:
