@@ -11,7 +11,10 @@ from goalrl.backends.baxter_stacking import (
     BlockPlan,
     StackingLayout,
     execute_stacking_episode,
+    layout_for_grid,
     path_from_moves,
+    plan_from_env,
+    plan_from_masks,
 )
 from goalrl.robot_recording import read_robot_recording, record_robot
 
@@ -91,3 +94,29 @@ def test_overhanging_block_is_placed_but_falls():
         r = execute_stacking_episode(s, plans)
     assert not r.stable and not r.built
     assert r.settle[1] > r.tau and r.settle[0] < r.tau
+
+
+def test_env_positions_convert_to_the_same_blocks():
+    from goalrl.envs.blocks import LYING, STANDING, scene_of
+
+    grid = (8, 12)
+    layout = layout_for_grid(grid)
+    for orient, row, col in ((LYING, 7, 3), (STANDING, 2, 6), (LYING, 0, 0)):
+        plan = plan_from_env(orient, [(row - 1, col), (row, col)], grid)
+        ours = layout.block(plan.orientation, plan.path[-1])
+        theirs = scene_of([(orient, row, col)], grid, cell=layout.cell).blocks[0]
+        np.testing.assert_allclose(ours.center, theirs.center, atol=1e-12)
+        np.testing.assert_allclose(ours.size, theirs.size, atol=1e-12)
+    assert plan_from_env(LYING, [(7, 3)], grid).path == ((3, 0),)
+
+
+def test_plan_from_moving_block_masks():
+    from goalrl.envs.blocks import STANDING, paint
+
+    grid = (8, 12)
+    masks = [paint([(STANDING, r, 4)], grid) > 0 for r in (0, 1, 2, 3)]
+    plan = plan_from_masks(masks)
+    assert plan.orientation == "standing"
+    assert plan.path == ((4, 3), (4, 2), (4, 1), (4, 0))
+    with pytest.raises(ValueError, match="covers 0 cells"):
+        plan_from_masks([np.zeros(grid, bool)])

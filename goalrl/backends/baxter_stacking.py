@@ -34,6 +34,7 @@ COLUMNS = 15  # cells across (x); 0.45 m at CELL, all within the right arm's rea
 ROWS = 10  # cells up (z); 0.30 m at CELL
 BLOCK_CELLS = {"lying": (5, 1), "standing": (1, 5)}  # (width, height) in cells
 BLOCK_DEPTH_CELLS = 2  # l:w:h = 5:2:1
+ORIENTATIONS = ("lying", "standing")  # indexed by the env's orientation code
 MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}
 CLEARANCE = 0.02  # m: travel height above the grid's top when approaching a spawn cell
 PARK_HEIGHT = 0.1  # m: where the arm waits above the grid during the final check
@@ -105,6 +106,39 @@ def path_from_moves(start: tuple[int, int], moves: Sequence[str]) -> tuple[tuple
         dc, dr = MOVES[m]
         cells.append((cells[-1][0] + dc, cells[-1][1] + dr))
     return tuple(cells)
+
+
+def layout_for_grid(grid_size: tuple[int, int], cell: float = CELL) -> StackingLayout:
+    """The layout of an env grid of ``grid_size`` = (H, W) cells (goalrl.envs convention)."""
+    h, w = grid_size
+    return StackingLayout(cell=cell, columns=w, rows=h)
+
+
+def plan_from_env(orient: int, path: Sequence[tuple[int, int]],
+                  grid_size: tuple[int, int]) -> BlockPlan:
+    """A BlockPlan from the env's moving-block positions: ``orient`` 0 lying / 1 standing and the
+    block's top-left ``(row, col)`` per step with row 0 at the top (goalrl.envs.blocks)."""
+    orientation = ORIENTATIONS[orient]
+    height = BLOCK_CELLS[orientation][1]
+    return BlockPlan(orientation, tuple((col, grid_size[0] - row - height) for row, col in path))
+
+
+def plan_from_masks(masks: Sequence[np.ndarray]) -> BlockPlan:
+    """A BlockPlan from the moving block's cells at each step: bool [H, W] grids, row 0 at the
+    top (e.g. ``observation > 0`` minus the placed structure, one grid per env step)."""
+    path, orient = [], None
+    for k, m in enumerate(masks):
+        rows, cols = np.nonzero(m)
+        if rows.size != BLOCK_CELLS["lying"][0]:
+            raise ValueError(f"step {k}: the moving block covers {rows.size} cells, expected 5")
+        o = 0 if np.ptp(rows) == 0 else 1
+        if orient is not None and o != orient:
+            raise ValueError(f"step {k}: the moving block changed orientation")
+        orient = o
+        path.append((int(rows.min()), int(cols.min())))
+    if orient is None:
+        raise ValueError("no steps given")
+    return plan_from_env(orient, path, masks[0].shape)
 
 
 def execute_stacking_episode(
