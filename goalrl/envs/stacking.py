@@ -37,7 +37,8 @@ CELL_COLS = torch.stack([_K, _ZERO])  # [orient, 5]: column offsets of the block
 BLOCK_H = torch.tensor(BLOCK_ROWS)
 BLOCK_W = torch.tensor(BLOCK_COLS)
 EVENT_KEYS = ("is_success", "collision", "collapse")
-PACK = 8  # > cells of a block: packs (distance, in-target) sums into one int64
+PACK_BITS = 3
+PACK = 1 << PACK_BITS  # > cells of a block: packs (distance, in-target) sums into one int64
 
 
 class TargetStackingEnv(GoalEnvBase):
@@ -128,33 +129,32 @@ class TargetStackingEnv(GoalEnvBase):
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        mask = self.reset_mask(tensordict)
-        if mask.any():
-            target = self.target.clone()
-            target[mask] = self.randint(len(self.pool), int(mask.sum()))
+        idx = self.reset_mask(tensordict).nonzero().squeeze(1)
+        if len(idx):
             # out of place: the tensors handed out in the previous TensorDict stay unchanged
-            self.target, self.placed = target, self.placed.masked_fill(mask, 0)
-            self.desired = self.pool_grids.index_select(0, target).view(self.n_envs, *self.grid_size)
-            self.size = self.pool_size.index_select(0, target).float()
-            self.steps = self.steps.masked_fill(mask, 0)
-            self.background.masked_fill_(mask.unsqueeze(1), 0)
-            self.codes.masked_fill_(mask.unsqueeze(1), 0)
-            self.bg_overlap.masked_fill_(mask, 0)
-            self.bg_distance.masked_fill_(mask, 0)
-            self._spawn(mask)
+            new = self.randint(len(self.pool), len(idx))
+            self.target = self.target.index_copy(0, idx, new)
+            self.placed, self.steps = self.placed.index_fill(0, idx, 0), self.steps.index_fill(0, idx, 0)
+            self.desired = self.pool_grids.index_select(0, self.target).view(self.n_envs, *self.grid_size)
+            self.size = self.pool_size.index_select(0, self.target).float()
+            for t in (self.background, self.codes, self.bg_overlap, self.bg_distance):
+                t.index_fill_(0, idx, 0)
+            self._spawn(idx)
         false = torch.zeros(self.n_envs, dtype=torch.bool)
         return self._observe(false, false, false)
 
-    def _spawn(self, mask: torch.Tensor) -> torch.Tensor:
-        """Spawn the next target block in the top rows of the envs in ``mask``; bool [N]: blocked."""
-        idx = self.placed[mask].clamp(max=self.n_blocks - 1)
-        orient = self.pool_placements[self.target[mask], idx, 0]
-        self.orient[mask] = orient
-        self.row[mask] = 0
-        self.col[mask] = self.randint(self.grid_size[1] - BLOCK_W[orient] + 1, int(mask.sum()))
-        self.cells = torch.where(mask.unsqueeze(1), self._cells(self.row, self.col), self.cells)
-        blocked = mask & self._overlaps(self.cells)
-        self.active = (self.active | mask) & ~blocked
+    def _spawn(self, idx: torch.Tensor) -> torch.Tensor:
+        """Spawn the next target block in the top rows of envs ``idx`` (int64 [K]); bool [N]: blocked."""
+        k = self.placed.index_select(0, idx).clamp(max=self.n_blocks - 1)
+        orient = self.pool_placements[self.target.index_select(0, idx), k, 0]
+        self.orient.index_copy_(0, idx, orient)
+        self.row.index_fill_(0, idx, 0)
+        self.col.index_copy_(0, idx, self.randint(self.grid_size[1] - BLOCK_W[orient] + 1, len(idx)))
+        self.cells.index_copy_(0, idx, self._cells(self.row, self.col).index_select(0, idx))
+        blocked = torch.zeros(self.n_envs, dtype=torch.bool)
+        blocked[idx] = self._overlaps(self.cells).index_select(0, idx)
+        self.active.index_fill_(0, idx, True)
+        self.active &= ~blocked
         return blocked
 
     # ------------------------------------------------------------------ step
@@ -205,20 +205,21 @@ class TargetStackingEnv(GoalEnvBase):
         """int64 [N] (target cells, summed distance map) under ``cells`` [N, 5], zero off ``mask``."""
         flat = (self.target * self.background.shape[1]).unsqueeze(1) + cells
         packed = torch.take(self._packed, flat).sum(dim=1) * mask.long()
-        return packed % PACK, packed // PACK
+        return packed & (PACK - 1), packed >> PACK_BITS
 
     def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Place released blocks that stand; bool [N] (collapse, finished, next spawn blocked)."""
         none = torch.zeros_like(release)
-        if not release.any():
+        idx = release.nonzero().squeeze(1)
+        if not len(idx):
             return none, none, none
         h, w = self.grid_size
-        codes = self.codes[release]
-        code = 1 + self.orient[release] * h * w + self.row[release] * w + self.col[release]
-        codes.scatter_(1, self.placed[release].unsqueeze(1), code.unsqueeze(1))
-        stands = none.clone()
-        stands[release] = self.stability.stable(codes)
-        self.codes[stands] = codes[stands[release]]
+        codes = self.codes.index_select(0, idx)
+        code = 1 + self.orient * h * w + self.row * w + self.col
+        codes.scatter_(1, self.placed.index_select(0, idx).unsqueeze(1), code.index_select(0, idx).unsqueeze(1))
+        ok = self.stability.stable(codes)
+        stands = none.index_fill(0, idx[ok], True)
+        self.codes.index_copy_(0, idx[ok], codes[ok])
         self.background.scatter_add_(1, self.cells, stands.to(torch.uint8).unsqueeze(1).expand(-1, 5))
         overlap, distance = self._target_sums(self.cells, stands)
         self.bg_overlap += overlap
@@ -227,7 +228,8 @@ class TargetStackingEnv(GoalEnvBase):
         self.active &= ~release
         finished = stands & (self.placed >= self.n_blocks)
         spawn = stands & ~finished
-        blocked = self._spawn(spawn) if spawn.any() else none
+        spawn_idx = spawn.nonzero().squeeze(1)
+        blocked = self._spawn(spawn_idx) if len(spawn_idx) else none
         return release & ~stands, finished, blocked
 
     # ----------------------------------------------------------- observation
