@@ -42,7 +42,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = list(range(args.seeds))
     for (size, agent), paper in PAPER.items():
         cfg = config_for(args.scale, size, agent)
-        s = run_seeds(cfg, seeds, Path(args.runs) / NAME, progress=not args.no_progress)
+        s = run_seeds(cfg, seeds, Path(args.runs) / NAME, progress=not args.no_progress,
+                       reuse_only=args.reuse_only)
+        if s is None:
+            continue
         label = f"{size}x{size} {agent.upper()}"
         rows.append(Row(label, {"SR": s.success_rate, "final SR": s.final_success_rate},
                         {"SR": paper}, {"SR": s.success_rate_std}))

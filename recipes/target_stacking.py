@@ -72,7 +72,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for variant in variants:
             cfg = config_for(args.scale, variant, n)
             s = run_seeds(cfg, seeds, Path(args.runs) / f"{NAME}_{args.scale}",
-                          label=f"{n} blocks {variant}", progress=not args.no_progress)
+                          label=f"{n} blocks {variant}", progress=not args.no_progress,
+                          reuse_only=args.reuse_only)
+            if s is None:
+                continue
             rows.append(Row(f"{n} blocks {variant.upper()}",
                             {"SR": s.success_rate, "OR": s.overlap_ratio},
                             {"SR": paper_value(PAPER_SR, variant, n), "OR": paper_value(PAPER_OR, variant, n)},

@@ -32,15 +32,22 @@ class SeedSummary:
 
 def run_seeds(
     cfg: TrainConfig, seeds: Sequence[int], root: Path, *, label: str | None = None,
-    progress: bool = True,
-) -> SeedSummary:
-    """Train ``cfg`` once per seed under ``root/<label>/seed<S>``; aggregate the results."""
+    progress: bool = True, reuse_only: bool = False,
+) -> SeedSummary | None:
+    """Train ``cfg`` once per seed under ``root/<label>/seed<S>``; aggregate the results.
+
+    Finished runs with the same config are reused; ``reuse_only`` trains nothing and returns None
+    when some seed has no finished run.
+    """
     label = label or run_title(cfg)
     runs = []
     for seed in seeds:
         out = root / label.replace(" ", "_").replace("+", "-") / f"seed{seed}"
         run_cfg = dataclasses.replace(cfg, seed=seed)
-        res = cached_result(run_cfg, out) or train(run_cfg, out, progress=progress)
+        res = cached_result(run_cfg, out)
+        if res is None and reuse_only:
+            return None
+        res = res or train(run_cfg, out, progress=progress)
         runs.append({k: res[k] for k in ("success_rate", "overlap_ratio", "final_success_rate",
                                            "best_epoch", "wall_time_s", "steps_per_s", "seed")})
     return summarize_seeds(label, runs)
@@ -80,4 +87,6 @@ def recipe_parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--runs", default="runs", help="folder for the per-run outputs")
     p.add_argument("--results", default="results", help="folder for <name>.json / .md")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--reuse-only", action="store_true",
+                   help="train nothing: tabulate the cells whose runs have all finished")
     return p
