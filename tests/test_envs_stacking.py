@@ -213,3 +213,17 @@ def test_errors() -> None:
         TargetStackingEnv(targets=["arch"])
     with pytest.raises(ValueError, match="target 'post-on-slab' needs a grid of at least 7x5, got 6x12"):
         TargetStackingEnv(grid_size=(6, 12))
+
+
+def test_collector_auto_resets_stacking() -> None:
+    from torchrl.collectors import Collector
+
+    env = TargetStackingEnv(n_blocks=2, batch_size=[8], seed=0)
+    collector = Collector(env, None, frames_per_batch=320, total_frames=320)
+    batch = next(iter(collector))
+    collector.shutdown()
+    ended = batch["next", "done"][:, :-1].squeeze(-1)  # [8, 39]: episode ended at step t
+    assert ended.sum() >= 4
+    fresh = batch[:, 1:][ended]  # the step after each end: a new episode
+    assert (fresh["episode_steps"] == 0).all() and (fresh["blocks_placed"] == 0).all()
+    assert (fresh["observation"].sum(dim=(1, 2)) == 5).all()

@@ -8,6 +8,7 @@ the same rollouts.
 
 from __future__ import annotations
 
+import secrets
 from collections.abc import Sequence
 
 import torch
@@ -67,8 +68,8 @@ class GoalEnvBase(EnvBase):
         return self._action_names
 
     def _set_seed(self, seed: int | None) -> None:
-        if seed is None:
-            seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        if seed is None:  # fresh entropy; the global torch / numpy RNGs stay untouched
+            seed = secrets.randbits(63)
         self.seed = int(seed)
         self.generator.manual_seed(self.seed)
 
