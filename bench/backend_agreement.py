@@ -1,8 +1,9 @@
 """Do the grid, pymunk and pybullet backends agree on target-stacking placements? (issue 7 item 2)
 
-Structures: every prefix of every pool target, plus the distinct structures a uniformly random
-policy releases in TargetStackingEnv (2-4 blocks, grid backend, the env's default grid), until
-``--random`` of them are collected. Each structure is judged by all backends; every disagreement is
+Structures: every prefix of every pool target, plus ``--random`` random placements: first the
+distinct structures a uniformly random policy releases in TargetStackingEnv (2-4 block pools,
+grid backend, the env's default grid; they saturate near 3 000), then structures of 1-4 blocks
+dropped at random columns and orientations until first contact, as the env releases them. Each structure is judged by all backends; every disagreement is
 printed with its geometry (blocks as orient@(row, col) and the grid) and written to
 bench/results/backend_agreement.json.
 
@@ -16,12 +17,22 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
 from goalrl.backends import make_backend
 from goalrl.envs import TargetStackingEnv
-from goalrl.envs.blocks import ORIENT_NAMES, decode, encode, paint, scene_of
+from goalrl.envs.blocks import (
+    BLOCK_COLS,
+    BLOCK_ROWS,
+    ORIENT_NAMES,
+    block_cells,
+    decode,
+    encode,
+    paint,
+    scene_of,
+)
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, TARGET_POOLS
 from goalrl.scene import atomic_write_text
 
@@ -64,6 +75,43 @@ def random_structures(count: int, seed: int, n_envs: int = 256) -> list[tuple[st
     return [(label, list(codes)) for codes, label in list(found.items())[:count]]
 
 
+def dropped_structures(
+    count: int, seed: int, grid_size: tuple[int, int], skip: set[tuple[int, ...]]
+) -> list[tuple[str, list[int]]]:
+    """``count`` distinct structures (not in ``skip``) of 1-4 blocks, each dropped straight down
+    from the top at a random column and orientation until its first contact, as the env releases."""
+    rng = np.random.default_rng(seed)
+    found: dict[tuple[int, ...], str] = {}
+    while len(found) < count:
+        n = int(rng.integers(1, 5))
+        grid, codes = np.zeros(grid_size, dtype=np.uint8), []
+        for _ in range(n):
+            orient = int(rng.integers(2))
+            col = int(rng.integers(0, grid_size[1] - BLOCK_COLS[orient] + 1))
+            row = drop_row(grid, orient, col)
+            if row is None:
+                break
+            for r, c in block_cells(orient, row, col):
+                grid[r, c] = 1
+            codes.append(encode(orient, row, col, grid_size))
+        key = tuple(sorted(codes))
+        if key not in skip:
+            found.setdefault(key, f"drop-{len(codes)}")
+    return [(label, list(codes)) for codes, label in found.items()]
+
+
+def drop_row(grid: np.ndarray, orient: int, col: int) -> int | None:
+    """Row where a block dropped at ``col`` first touches the ground or the structure (None: no room)."""
+    h = grid.shape[0]
+    rows, cols = BLOCK_ROWS[orient], slice(col, col + BLOCK_COLS[orient])
+    if grid[:rows, cols].any():
+        return None
+    row = 0
+    while row + rows < h and not grid[row + rows, cols].any():
+        row += 1
+    return row
+
+
 def judge(structures: list[tuple[str, list[int]]], grid_size: tuple[int, int]) -> list[dict]:
     backends = {name: make_backend(name) for name in BACKENDS}
     rows = []
@@ -94,12 +142,15 @@ def main() -> None:
     torch.set_num_threads(1)
     grid_size = DEFAULT_GRID_SIZE
     start = time.perf_counter()
-    structures = pool_structures(grid_size) + random_structures(args.random, args.seed)
+    played = random_structures(args.random, args.seed)
+    seen = {tuple(sorted(c)) for _, c in played}
+    dropped = dropped_structures(args.random - len(played), args.seed, grid_size, seen)
+    structures = pool_structures(grid_size) + played + dropped
     rows = judge(structures, grid_size)
     disagree = [r for r in rows if len({r[b] for b in BACKENDS}) > 1]
     for r in disagree:
         print(describe(r, grid_size))
-    pool_rows = [r for r in rows if not r["label"].startswith("random")]
+    pool_rows = [r for r in rows if not r["label"].startswith(("random", "drop"))]
     summary = {
         "structures": len(rows), "pool_prefixes": len(pool_rows),
         "pool_disagreements": sum(len({r[b] for b in BACKENDS}) > 1 for r in pool_rows),
