@@ -74,7 +74,9 @@ def parse_args(description: str, argv: list[str] | None = None) -> argparse.Name
     p.add_argument("--seed", type=int, default=0, help="dataset and training seed")
     p.add_argument("--model", choices=["vgg", "resnet"], default="vgg")
     p.add_argument("--workers", type=int, default=1, help="dataset generation processes")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads per model")
+    p.add_argument("--jobs", type=int, default=1, help="models trained at once (processes)")
+    p.add_argument("--reuse", action="store_true", help="evaluate finished runs of equal config")
     p.add_argument("--data-root", type=Path, default=Path("data"))
     p.add_argument("--data", type=Path, default=None, help="use this dataset folder as it is")
     p.add_argument("--runs-root", type=Path, default=Path("runs"))
@@ -121,6 +123,36 @@ def _count_lines(path: Path) -> int:
         return sum(1 for line in fh if line.strip())
 
 
+@dataclass(frozen=True)
+class Spec:
+    """One model a recipe trains: run name, groups (None = all), epochs, input kind, data cap."""
+
+    run_name: str
+    train_groups: list[str] | None
+    test_groups: list[str] | None
+    epochs: int
+    masks: bool = False
+    train_per_group: int | None = None
+
+
+def train_many(
+    args: argparse.Namespace, data: Path, recipe: str, specs: list[Spec]
+) -> list[dict[str, Any]]:
+    """Train every spec (``--jobs`` processes at once) and return their test evaluations, in order.
+
+    Each report is ``eval.json`` plus ``train_time_s`` and ``history``. With ``--reuse`` a run
+    folder whose config.json equals the new config is evaluated as it is instead of retrained.
+    """
+    cfgs = [_config(args, data, recipe, spec) for spec in specs]
+    jobs = min(getattr(args, "jobs", 1), len(cfgs))
+    if jobs <= 1:
+        return [_fit_timed(cfg, getattr(args, "reuse", False)) for cfg in cfgs]
+    from multiprocessing import get_context
+
+    with get_context("spawn").Pool(jobs) as pool:
+        return pool.starmap(_fit_timed, [(cfg, args.reuse) for cfg in cfgs], chunksize=1)
+
+
 def train_eval(
     args: argparse.Namespace,
     data: Path,
@@ -132,22 +164,48 @@ def train_eval(
     masks: bool = False,
     train_per_group: int | None = None,
 ) -> dict[str, Any]:
-    """Train one model and return its test evaluation (``eval.json``) plus its training time."""
-    from goalrl.vision.train import TrainConfig, fit
+    """Train one model in this process (run ``<runs-root>/<recipe>-<scale>/<run_name>``)."""
+    spec = Spec(run_name, train_groups, test_groups, epochs, masks, train_per_group)
+    return _fit_timed(_config(args, data, recipe, spec), getattr(args, "reuse", False))
 
-    scale = scale_of(args)
-    run = args.runs_root / f"{recipe}-{args.scale}" / run_name
-    cfg = TrainConfig(
-        data=str(data), out=str(run), model=args.model, train_groups=train_groups,
-        test_groups=test_groups, train_per_group=train_per_group, epochs=epochs, image_size=scale.image_size, masks=masks,
-        seed=args.seed, threads=args.threads, eval_every=max(1, epochs // 6),
+
+def _config(args: argparse.Namespace, data: Path, recipe: str, spec: Spec) -> Any:
+    from goalrl.vision.train_config import TrainConfig
+
+    return TrainConfig(
+        data=str(data), out=str(args.runs_root / f"{recipe}-{args.scale}" / spec.run_name),
+        model=args.model, train_groups=spec.train_groups, test_groups=spec.test_groups,
+        train_per_group=spec.train_per_group, epochs=spec.epochs,
+        image_size=scale_of(args).image_size, masks=spec.masks, seed=args.seed,
+        threads=args.threads, eval_every=max(1, spec.epochs // 6),
+        progress=getattr(args, "jobs", 1) <= 1,
         extra={"recipe": recipe, "scale": args.scale},
     )
+
+
+def _fit_timed(cfg: Any, reuse: bool) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    from goalrl.vision.evaluate import evaluate_run
+    from goalrl.vision.train import fit
+
+    run = Path(cfg.out)
     start = time.perf_counter()
-    report = fit(cfg)
+    if reuse and (run / "config.json").is_file() and _same(run, asdict(cfg)):
+        report = evaluate_run(run, cfg.data, cfg.test_groups, progress=False)
+    else:
+        report = fit(cfg)
     report["train_time_s"] = round(time.perf_counter() - start, 1)
     report["history"] = json.loads((run / "history.json").read_text())
     return report
+
+
+def _same(run: Path, config: dict[str, Any]) -> bool:
+    old = json.loads((run / "config.json").read_text())
+    ignore = {"progress"}
+    return {k: v for k, v in old.items() if k not in ignore} == {
+        k: v for k, v in config.items() if k not in ignore
+    }
 
 
 def percent(x: float) -> float:

@@ -16,12 +16,13 @@ from _stability_common import (
     COMPLEX,
     PAPER_CROSS,
     SIMPLE,
+    Spec,
     ensure_data,
     parse_args,
     percent,
     recipe_config,
     scale_of,
-    train_eval,
+    train_many,
 )
 
 from goalrl.results import Row, write_results
@@ -36,11 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
+    specs = [Spec(label.replace(" -> ", "-to-"), train, test, scale.epochs)
+             for label, (train, test) in DIRECTIONS.items()]
+    reports = train_many(args, data, NAME, specs)
     rows, extra = [], {}
-    for label, (train_groups, test_groups) in DIRECTIONS.items():
-        run_name = label.replace(" -> ", "-to-")
-        report = train_eval(args, data, run_name, NAME, train_groups, test_groups, scale.epochs)
-        run = args.runs_root / f"{NAME}-{args.scale}" / run_name
+    for spec, label, report in zip(specs, DIRECTIONS, reports, strict=True):
+        train_groups, test_groups = spec.train_groups, spec.test_groups
+        run = args.runs_root / f"{NAME}-{args.scale}" / spec.run_name
         # Also the same model on its own groups' test split (how much is lost in transfer).
         own = evaluate_run(run, data, train_groups, progress=False)
         evaluate_run(run, data, test_groups, progress=False)  # leave eval.json = the transfer test

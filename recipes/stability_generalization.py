@@ -17,13 +17,14 @@ from pathlib import Path
 
 from _stability_common import (
     PAPER_GENERAL,
+    Spec,
     ensure_data,
     paper_value,
     parse_args,
     percent,
     recipe_config,
     scale_of,
-    train_eval,
+    train_many,
 )
 
 from goalrl.results import Row, write_results
@@ -37,14 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
-    rgb = train_eval(args, data, "rgb", NAME, None, None, scale.epochs)
-    mask = train_eval(args, data, "mask", NAME, None, None, scale.epochs, masks=True)
-    rows = [_row(g, rgb, mask) for g in SCENE_GROUPS]
+    specs = [Spec("rgb", None, None, scale.epochs), Spec("mask", None, None, scale.epochs, True)]
+    specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=n) for n in curve]
+    rgb, mask, *smaller = train_many(args, data, NAME, specs)
+    groups = [g for g in SCENE_GROUPS if g in rgb["accuracy_per_group"]]
+    rows = [_row(g, rgb, mask) for g in groups]
     rows.append(_mean_row(rows))
-    points = {scale.per_group // 2: rgb}
-    for n in curve:
-        points[n] = train_eval(args, data, f"rgb-n{n}", NAME, None, None, scale.epochs,
-                               train_per_group=n)
+    points = {scale.per_group // 2: rgb, **dict(zip(curve, smaller, strict=True))}
     if curve:
         _plot_curve(points, args.out_dir / f"{NAME}_curve.png")
     for row in rows:

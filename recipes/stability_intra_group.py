@@ -15,13 +15,14 @@ import time
 from _stability_common import (
     BLOCKS,
     PAPER_INTRA,
+    Spec,
     ensure_data,
     paper_value,
     parse_args,
     percent,
     recipe_config,
     scale_of,
-    train_eval,
+    train_many,
 )
 
 from goalrl.results import Row, write_results
@@ -35,10 +36,10 @@ def main(argv: list[str] | None = None) -> int:
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
-    rows, reports = [], {}
-    for group in GROUPS:
-        report = train_eval(args, data, group, NAME, [group], [group], scale.intra_epochs)
-        reports[group] = report
+    specs = [Spec(group, [group], [group], scale.intra_epochs) for group in GROUPS]
+    reports = dict(zip(GROUPS, train_many(args, data, NAME, specs), strict=True))
+    rows = []
+    for group, report in reports.items():
         ours = {
             "accuracy": percent(report["accuracy"]),
             "majority": percent(report["majority_baseline_per_group"][group]),
