@@ -1,7 +1,9 @@
 """Env throughput: steps/s of the batched envs, the Gymnasium adapter and TorchRL's GymEnv of it.
 
 Every configuration steps with uniformly random actions (pre-drawn from a seeded generator) and
-auto-reset, as a collector does (``step_and_maybe_reset``), on one torch thread. Peak memory is
+auto-reset, as a collector does (``step_and_maybe_reset``), on one torch thread. Batched stacking
+rows first run ``STACKING_WARMUP`` steps (filling the stability cache), then report the cache hit
+rate and backend calls of the timed window. Peak memory is
 the process's peak resident set so far (``ru_maxrss``); configurations run smallest first, so each
 row's peak includes its own. Also (issue 7 item 6) TargetStackingEnv steps/s per physics backend
 at N=64 with the stability cache on and off.
@@ -28,7 +30,9 @@ from tqdm import tqdm
 from goalrl.scene import atomic_write_text
 
 RESULTS = Path(__file__).parent / "results" / "envs.json"
-SIZES = (1, 64, 1024, 16384)
+SIZES = (1, 64, 1024, 4096, 16384)
+WARMUP = 3  # calls before timing
+STACKING_WARMUP = 30  # batched stacking: fill the stability cache first (misses are counted)
 ADAPTER_SIZES = (1, 64)  # one Python object per env: throughput is flat in N beyond this
 CORES = {"stacking": ("goalrl/TargetStacking-v0", {"n_blocks": 3}), "navigation": ("goalrl/GridNavigation-v0", {"size": 5})}
 
@@ -37,7 +41,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int = 3) -> float:
+def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int = WARMUP) -> float:
     """Env steps per second of ``step(i)`` (one call = ``n_envs`` env steps) over ``seconds``."""
     for i in range(warmup):
         step(i)
@@ -65,10 +69,15 @@ def bench_batched(env: str, n: int, seconds: float, **kwargs) -> dict:
     def step(i: int) -> None:
         _, state["td"] = core.step_and_maybe_reset(state["td"].set("action", actions[i % 64]))
 
+    if not hasattr(core, "cache_stats"):
+        return {"steps_per_s": timed(step, n, seconds)}
+    for i in range(STACKING_WARMUP):
+        step(i)
+    before = (core.cache_stats.hits, core.cache_stats.misses)
     row = {"steps_per_s": timed(step, n, seconds)}
-    if hasattr(core, "cache_stats"):
-        row["cache_hit_rate"] = round(core.cache_stats.hit_rate, 4)
-        row["backend_calls"] = core.cache_stats.misses
+    hits, misses = core.cache_stats.hits - before[0], core.cache_stats.misses - before[1]
+    row["cache_hit_rate"] = round(hits / max(hits + misses, 1), 4)
+    row["backend_calls"] = misses  # during the timed window
     return row
 
 
