@@ -1,0 +1,61 @@
+"""The README cannot drift: its commands parse with today's CLI and its Python blocks run."""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from goalrl.cli import build_parser
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+TEXT = README.read_text()
+
+
+def blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", TEXT, flags=re.S)
+
+
+def goalrl_commands() -> list[list[str]]:
+    cmds = []
+    for block in blocks("bash"):
+        for line in block.splitlines():
+            words = shlex.split(line, comments=True)
+            while words and re.match(r"^[A-Z_]+=", words[0]):
+                words = words[1:]  # environment assignments
+            if words and words[0] == "goalrl":
+                cmds.append(words[1:])
+    return cmds
+
+
+@pytest.mark.parametrize("argv", goalrl_commands(), ids=lambda a: " ".join(a[:3]))
+def test_readme_command_parses(argv: list[str]) -> None:
+    args = build_parser().parse_args(argv)
+    assert callable(args.func)
+
+
+def test_readme_lists_every_recipe() -> None:
+    recipes = sorted(p.name for p in README.parent.glob("recipes/[a-z]*.py"))
+    listed = sorted(set(re.findall(r"recipes/([a-z_]+\.py)", TEXT)))
+    assert listed == recipes
+
+
+def test_readme_results_section_is_current(tmp_path: Path) -> None:
+    from goalrl.results import update_readme
+
+    copy = tmp_path / "README.md"
+    copy.write_text(TEXT)
+    assert not update_readme(copy, README.parent / "results"), "run: python -m goalrl.results"
+
+
+@pytest.mark.parametrize("index", range(len(blocks("python"))))
+def test_readme_python_block_runs(index: int, tmp_path: Path) -> None:
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(blocks("python")[index], f"README.md python block {index}", "exec"), {})
+    finally:
+        os.chdir(cwd)
