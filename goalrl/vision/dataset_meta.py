@@ -16,7 +16,7 @@ METADATA_NAME = "metadata.json"
 SUBFOLDERS = ("images", "masks", "after", "records")
 LABEL_DEFINITION = (
     "simulate `seconds` at `hz` with gravity and friction; stable (label 1) iff no block centre "
-    "moved more than tau between t = 0 and the end (the paper's S, negated); tau is 0.1 x the "
+    "moved more than tau between t = 0 and the end (the paper's S, negated); tau is {tau} x the "
     "scene's smallest block dimension (per-row 'tau', m); the backend may stop early once the "
     "label is certain (per-row 'stop_reason')"
 )
@@ -35,10 +35,16 @@ def metadata(config: GenerateConfig) -> dict[str, Any]:
         "seed": config.seed,
         "config": config.to_dict(),
         "generator": _generator_params(),
-        "label": {"definition": LABEL_DEFINITION, "stable": 1, "unstable": 0},
+        "label": {"definition": _label_definition(), "stable": 1, "unstable": 0},
         "balance": "natural rate" if config.natural_rate else "even index stable, odd unstable",
         "split": "fixed 50/50 per group from the seed (stratified by designated label)",
     }
+
+
+def _label_definition() -> str:
+    from goalrl.backends._monitor import TAU_RELATIVE
+
+    return LABEL_DEFINITION.format(tau=TAU_RELATIVE)
 
 
 def _generator_params() -> dict[str, Any]:
