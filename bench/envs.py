@@ -2,8 +2,8 @@
 
 Every configuration steps with uniformly random actions (pre-drawn from a seeded generator) and
 auto-reset, as a collector does (``step_and_maybe_reset``), on one torch thread. Batched stacking
-rows first run ``STACKING_WARMUP`` steps (filling the stability cache), then report the cache hit
-rate and backend calls of the timed window. Peak memory is
+rows first run ``STACKING_WARMUP_ENV_STEPS`` env steps (filling the stability cache, as a training
+run does early on), then report the cache hit rate and backend calls of the timed window. Peak memory is
 the process's peak resident set so far (``ru_maxrss``); configurations run smallest first, so each
 row's peak includes its own. Also (issue 7 item 6) TargetStackingEnv steps/s per physics backend
 at N=64 with the stability cache on and off.
@@ -32,7 +32,10 @@ from goalrl.scene import atomic_write_text
 RESULTS = Path(__file__).parent / "results" / "envs.json"
 SIZES = (1, 64, 1024, 4096, 16384)
 WARMUP = 3  # calls before timing
-STACKING_WARMUP = 30  # batched stacking: fill the stability cache first (misses are counted)
+# batched stacking: fill the stability cache first, as a training run does within its first
+# minutes (misses in the timed window are still counted and reported)
+STACKING_WARMUP_ENV_STEPS = 2_000_000
+STACKING_WARMUP_CALLS = (30, 2000)  # (min, max) calls
 ADAPTER_SIZES = (1, 64)  # one Python object per env: throughput is flat in N beyond this
 CORES = {"stacking": ("goalrl/TargetStacking-v0", {"n_blocks": 3}), "navigation": ("goalrl/GridNavigation-v0", {"size": 5})}
 
@@ -41,15 +44,18 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int = WARMUP) -> float:
-    """Env steps per second of ``step(i)`` (one call = ``n_envs`` env steps) over ``seconds``."""
+def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int = WARMUP) -> dict:
+    """Env steps per wall second and per CPU second of this process, of ``step(i)`` (one call =
+    ``n_envs`` env steps) over ``seconds``. On a shared machine the CPU-second rate is the one that
+    says what the code costs; the wall rate says what this machine delivered at that load."""
     for i in range(warmup):
         step(i)
-    calls, start = 0, time.perf_counter()
+    calls, start, cpu = 0, time.perf_counter(), time.process_time()
     while calls < 5 or time.perf_counter() - start < seconds:
         step(warmup + calls)
         calls += 1
-    return calls * n_envs / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return {"steps_per_s": calls * n_envs / wall, "steps_per_cpu_s": calls * n_envs / max(cpu, 1e-9)}
 
 
 def make_core(env: str, n: int, **kwargs):
@@ -70,11 +76,12 @@ def bench_batched(env: str, n: int, seconds: float, **kwargs) -> dict:
         _, state["td"] = core.step_and_maybe_reset(state["td"].set("action", actions[i % 64]))
 
     if not hasattr(core, "cache_stats"):
-        return {"steps_per_s": timed(step, n, seconds)}
-    for i in range(STACKING_WARMUP):
+        return timed(step, n, seconds)
+    lo, hi = STACKING_WARMUP_CALLS
+    for i in range(min(hi, max(lo, STACKING_WARMUP_ENV_STEPS // n))):
         step(i)
     before = (core.cache_stats.hits, core.cache_stats.misses)
-    row = {"steps_per_s": timed(step, n, seconds)}
+    row = timed(step, n, seconds)
     hits, misses = core.cache_stats.hits - before[0], core.cache_stats.misses - before[1]
     row["cache_hit_rate"] = round(hits / max(hits + misses, 1), 4)
     row["backend_calls"] = misses  # during the timed window
@@ -91,9 +98,9 @@ def bench_adapter(env: str, n: int, seconds: float) -> dict:
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.integers(0, venv.single_action_space.n, size=(64, n))
-    rate = timed(lambda i: venv.step(actions[i % 64]), n, seconds)
+    row = timed(lambda i: venv.step(actions[i % 64]), n, seconds)
     venv.close()
-    return {"steps_per_s": rate}
+    return row
 
 
 def bench_torchrl_gymenv(env: str, n: int, seconds: float) -> dict:
@@ -109,9 +116,9 @@ def bench_torchrl_gymenv(env: str, n: int, seconds: float) -> dict:
         td = state["td"].set("action", wrapped.action_spec.rand())
         _, state["td"] = wrapped.step_and_maybe_reset(td)
 
-    rate = timed(step, n, seconds)
+    row = timed(step, n, seconds)
     wrapped.close()
-    return {"steps_per_s": rate}
+    return row
 
 
 def throughput_rows(sizes: tuple[int, ...], adapter_sizes: tuple[int, ...], seconds: float) -> list[dict]:
@@ -140,12 +147,12 @@ def backend_rows(backends: tuple[str, ...], seconds: float) -> list[dict]:
 
 
 def print_table(rows: list[dict]) -> None:
-    print(f"{'kind':15} {'env':10} {'backend':8} {'cache':5} {'N':>6} {'steps/s':>12} {'hit':>6} {'peak MB':>8}")
+    print(f"{'kind':15} {'env':10} {'backend':8} {'cache':5} {'N':>6} {'steps/s':>12} {'steps/cpu-s':>12} {'hit':>6} {'peak MB':>8}")
     for r in rows:
         hit = r.get("cache_hit_rate")
         print(
             f"{r['kind']:15} {r['env']:10} {r['backend'] or '-':8} {str(r.get('cache', '-')):5} "
-            f"{r['n_envs']:>6} {r['steps_per_s']:>12,.0f} {'' if hit is None else f'{hit:.3f}':>6} "
+            f"{r['n_envs']:>6} {r['steps_per_s']:>12,.0f} {r['steps_per_cpu_s']:>12,.0f} {'' if hit is None else f'{hit:.3f}':>6} "
             f"{r['peak_rss_mb']:>8.0f}"
         )
 
