@@ -27,7 +27,7 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_gdqn_learns_5x5_navigation(tmp_path: Path) -> None:
-    cfg = TrainConfig(env="navigation", size=5, steps=20_000, epochs=20, seed=0)
+    cfg = TrainConfig(env="navigation", size=5, steps=20_000, epochs=20, updates_per_batch=16, seed=0)
     res = train(cfg, tmp_path, progress=False)
     assert res["success_rate"] >= 0.9
     assert res["history"][0]["success_rate"] < 0.5  # it did not start out solved

@@ -26,6 +26,8 @@ ENVS = ("navigation", "stacking")
 AGENTS = ("gdqn", "dqn")
 REWARDS = ("sparse", "overlap", "distance")
 BACKENDS = ("grid", "pymunk", "pybullet")
+# learner steps per collector batch of 256 env steps: one per 64 (navigation) / 16 (stacking) steps
+UPDATES_PER_BATCH = {"navigation": 4, "stacking": 16}
 
 
 @dataclass
@@ -50,7 +52,7 @@ class TrainConfig:
     eps_end: float = 0.1
     n_envs: int = 64  # envs stepped together in one collector batch
     frames_per_batch: int = 256  # env steps per collector iteration (4 steps of each env)
-    updates_per_batch: int = 4  # learner steps per collector iteration (1 per 64 env steps)
+    updates_per_batch: int | None = None  # learner steps per collector batch (navigation 4, stacking 16)
     batch_size: int = 128
     learning_starts: int | None = None  # env steps before the first update (default 1 % of steps)
     lr: float = 1e-3
@@ -97,6 +99,7 @@ class TrainConfig:
             epoch_steps=epoch_steps,
             test_steps=self.test_steps or paper_t,
             buffer_size=self.buffer_size or max(self.batch_size, round(paper_mem * scale)),
+            updates_per_batch=self.updates_per_batch or UPDATES_PER_BATCH[self.env],
             learning_starts=(
                 self.learning_starts if self.learning_starts is not None else steps // 100
             ),

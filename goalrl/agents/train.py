@@ -161,7 +161,7 @@ def _run_epochs(
         bar.update(cfg.frames_per_batch)
         egreedy.eps.data.fill_(epsilon_at(cfg, frames))
         if frames >= int(cfg.learning_starts or 0) and len(buffer) >= cfg.batch_size:
-            big = buffer.sample(cfg.batch_size * cfg.updates_per_batch)  # one call, k minibatches
+            big = buffer.sample(cfg.batch_size * int(cfg.updates_per_batch or 1))  # k minibatches
             losses += [learner.update(mb) for mb in big.split(cfg.batch_size)]
         while frames >= (len(history) + 1) * int(cfg.epoch_steps or 1) and len(history) < cfg.epochs:
             metrics, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
