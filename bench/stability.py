@@ -26,6 +26,7 @@ import torch
 from tqdm import tqdm
 
 from goalrl.backends import make_backend
+from goalrl.backends.grid import support_margin
 from goalrl.scene import Block, Scene, atomic_write_text
 from goalrl.vision.towers import sample_tower, scene_rng
 
@@ -46,6 +47,7 @@ class Run:
     seconds: np.ndarray  # (T,) wall-clock s per tower
     cpu: np.ndarray  # (T,) CPU s per tower (this process; fair on a shared machine)
     reasons: list[str]
+    steps: list[int]
 
 
 def towers(depth: str, sizings: tuple[str, ...], per_group: int, seed: int) -> dict[int, list[Scene]]:
@@ -53,14 +55,20 @@ def towers(depth: str, sizings: tuple[str, ...], per_group: int, seed: int) -> d
     out: dict[int, list[Scene]] = {}
     for n in SIZES:
         groups = [f"{n}B-{depth}-{s}" for s in sizings]
-        out[n] = [sample_tower(g, scene_rng(seed, g, i)) for g in groups for i in range(per_group)]
+        out[n] = [_tower(g, seed, i) for g in groups for i in range(per_group)]
     return out
+
+
+def _tower(group: str, seed: int, index: int) -> Scene:
+    scene = sample_tower(group, scene_rng(seed, group, index))
+    scene.meta["index"] = index
+    return scene
 
 
 def run(backend_name: str, scenes: list[Scene], early_exit: bool, desc: str) -> Run:
     """Label ``scenes`` with one backend object (reused across towers, as in data generation)."""
     backend = make_backend(backend_name)
-    stable, disp, secs, cpu, reasons = [], [], [], [], []
+    stable, disp, secs, cpu, reasons, steps = [], [], [], [], [], []
     for scene in tqdm(scenes, desc=desc, leave=False, file=sys.stderr):
         t0, c0 = time.perf_counter(), time.process_time()
         r = backend.check_stability(scene, early_exit=early_exit)
@@ -69,8 +77,9 @@ def run(backend_name: str, scenes: list[Scene], early_exit: bool, desc: str) -> 
         stable.append(r.stable)
         disp.append(r.max_displacement)
         reasons.append(r.stop_reason)
+        steps.append(r.steps)
     backend.close()
-    return Run(np.array(stable), np.array(disp), np.array(secs), np.array(cpu), reasons)
+    return Run(np.array(stable), np.array(disp), np.array(secs), np.array(cpu), reasons, steps)
 
 
 def speed_rows(runs: dict[tuple[str, str, int], Run]) -> list[dict[str, object]]:
@@ -99,7 +108,7 @@ def concat(runs: dict[tuple[str, str, int], Run], name: str, mode: str) -> Run:
     return Run(
         np.concatenate([p.stable for p in parts]), np.concatenate([p.max_disp for p in parts]),
         np.concatenate([p.seconds for p in parts]), np.concatenate([p.cpu for p in parts]),
-        [x for p in parts for x in p.reasons],
+        [x for p in parts for x in p.reasons], [x for p in parts for x in p.steps],
     )
 
 
@@ -133,6 +142,33 @@ def bench_set(
             for mode in ("full", "early"):
                 runs[(name, mode, n)] = run(name, sets[n], mode == "early", f"{label} {name} {mode} {n}B")
     return runs
+
+
+def per_tower(
+    sets: dict[int, list[Scene]], runs: dict[tuple[str, str, int], Run], names: list[str]
+) -> list[dict[str, object]]:
+    """One record per tower: group, index, support margin (m) and every run's label / disp / steps."""
+    scenes = [sc for n in SIZES for sc in sets[n]]
+    modes = [(n, m) for n in names for m in (("analytic",) if n == "grid" else ("full", "early"))]
+    joined = {f"{n}/{m}": concat(runs, n, m) for n, m in modes}
+    out: list[dict[str, object]] = []
+    for k, sc in enumerate(scenes):
+        margin = support_margin(sc)
+        rec: dict[str, object] = {"group": sc.meta["group"], "index": sc.meta["index"],
+                                  "margin_m": None if margin is None else round(margin, 5)}
+        for key, r in joined.items():
+            rec[key] = [bool(r.stable[k]), round(float(r.max_disp[k]), 4), r.steps[k]]
+        out.append(rec)
+    return out
+
+
+def disagreements(records: list[dict[str, object]]) -> dict[str, object]:
+    """Towers whose labels differ between any two runs, and the largest |support margin| among them."""
+    keys = [k for k in records[0] if "/" in k] if records else []
+    odd = [r for r in records if len({r[k][0] for k in keys}) > 1]  # type: ignore[index]
+    margins = [abs(r["margin_m"]) for r in odd if r["margin_m"] is not None]  # type: ignore[arg-type]
+    return {"count": len(odd), "max_abs_margin_m": max(margins, default=None),
+            "towers": [{k: r[k] for k in ("group", "index", "margin_m")} for r in odd]}
 
 
 def summarize(label: str, runs: dict[tuple[str, str, int], Run], names: list[str]) -> dict:
@@ -210,6 +246,9 @@ def print_summary(s: dict) -> None:
     print("\nlabel agreement (full runs):", s["pair_agreement"])
     print("early exit vs full run:", s["early_exit"])
     print("tau evidence:", s["tau_evidence"])
+    d = s["disagreements"]
+    print(f"towers with any label disagreement: {d['count']}; largest |support margin| among them: "
+          f"{d['max_abs_margin_m']} m")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -233,7 +272,13 @@ def main(argv: list[str] | None = None) -> int:
         ("2D towers", towers("2D", ("Uni", "NonUni"), per2d, args.seed), ["grid", *SIM_BACKENDS]),
         ("3D towers", towers("3D", ("Uni",), per3d, args.seed), ["grid", "pybullet"]),
     ]
-    summaries = [summarize(label, bench_set(label, s, names), names) for label, s, names in sets]
+    summaries = []
+    for label, scenes, names in sets:
+        runs = bench_set(label, scenes, names)
+        summary = summarize(label, runs, names)
+        summary["towers"] = per_tower(scenes, runs, names)
+        summary["disagreements"] = disagreements(summary["towers"])
+        summaries.append(summary)
     for s in summaries:
         print_summary(s)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -10,7 +10,7 @@ import pybullet as p
 import pytest
 
 from goalrl.backends import Backend, available_backends, make_backend
-from goalrl.backends.grid import analytic_stable
+from goalrl.backends.grid import analytic_stable, support_margin
 from goalrl.backends.pybullet3d import load_scene
 from goalrl.backends.pymunk2d import NOT_SINGLE_LAYER
 from goalrl.scene import Block, Scene
@@ -243,3 +243,11 @@ def test_pybullet_client_holds_only_the_current_scene() -> None:
     b.check_stability(column(2))
     assert p.getNumBodies(physicsClientId=b.client) == 3  # ground + 2 blocks
     b.close()
+
+
+def test_support_margin_measures_the_knife_edge() -> None:
+    assert support_margin(overhang(-0.03)) == pytest.approx(0.09)
+    assert support_margin(overhang(0.13)) == pytest.approx(-0.39)
+    assert support_margin(stepped(0.03)) == pytest.approx(-0.09)
+    assert support_margin(bridge(-0.4)) is None
+    assert support_margin(Scene()) is None

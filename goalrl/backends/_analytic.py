@@ -63,6 +63,13 @@ def support_rule(boxes: Boxes, vertical: list[Contact], scale: float) -> tuple[i
 
     ``vertical`` must hold exactly one supporting contact per block.
     """
+    margins = support_margins(boxes, vertical)
+    return tuple(int(i) for i in np.flatnonzero(margins <= EDGE_MARGIN * scale))
+
+
+def support_margins(boxes: Boxes, vertical: list[Contact]) -> np.ndarray:
+    """Per block: how far (m) its carried centre of mass lies inside its single support's edge
+    (negative: outside), shape (N,). ``vertical`` holds exactly one supporting contact per block."""
     below = {c.b: c for c in vertical}
     mass = boxes.mass.copy()
     moment = boxes.com * boxes.mass[:, None]
@@ -71,12 +78,10 @@ def support_rule(boxes: Boxes, vertical: list[Contact], scale: float) -> tuple[i
         if s != GROUND:
             mass[s] += mass[i]
             moment[s] += moment[i]
-    com = moment / mass[:, None]
-    m = EDGE_MARGIN * scale
-    return tuple(
-        i for i in range(len(mass))
-        if not _inside(com[i, :2], below[i].lo[:2] + m, below[i].hi[:2] - m)
-    )
+    com = (moment / mass[:, None])[:, :2]
+    lo = np.array([below[i].lo[:2] for i in range(len(mass))])
+    hi = np.array([below[i].hi[:2] for i in range(len(mass))])
+    return np.minimum(com - lo, hi - com).min(axis=1)
 
 
 def load_split(boxes: Boxes, vertical: list[Contact], scale: float) -> bool:
@@ -127,10 +132,6 @@ def equilibrium_lp(boxes: Boxes, contacts: list[Contact], scale: float, planar: 
     b_eq[len(dims) - 1 :: _rows_per_block(dims)] = boxes.mass / boxes.mass.max()
     res = linprog(np.zeros(a_eq.shape[1]), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
     return bool(res.status == 0)
-
-
-def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    return bool((p > lo).all() and (p < hi).all())
 
 
 def _rows_per_block(dims: tuple[int, ...]) -> int:

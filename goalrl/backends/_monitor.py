@@ -4,8 +4,11 @@ The paper's label: simulate ``seconds`` at ``hz``; the scene is unstable iff som
 moved more than ``tau`` between t = 0 and t = T. Early exit stops as soon as the label is known:
 
 * "moved":   a block's displacement already exceeds tau (towers that fall do not climb back).
-* "at_rest": after ``REST_MIN_TIME`` every block's fastest point has been slower than
-             ``REST_SPEED`` (relative to the smallest block dimension) for ``REST_WINDOW`` seconds;
+* "at_rest": after ``REST_MIN_TIME``, over the last ``REST_WINDOW`` seconds either every block's
+             fastest point stayed slower than ``REST_SPEED`` (relative to the smallest block
+             dimension), or the scene only swayed (slower than ``SWAY_SPEED``, within
+             ``SWAY_DISP`` x tau) and is now both slower and closer to its start than at the
+             window's start, which a topple never is (its speed and displacement only grow);
              the current displacements then decide the label.
 
 docs/stability.md gives the calibration of every constant below and the benchmark evidence that the
@@ -24,6 +27,8 @@ from goalrl.scene import Scene
 TAU_RELATIVE = 0.1  # tau in units of the scene's smallest block dimension (1 m blocks: 0.1 m)
 REST_SPEED = 0.02  # 1/s: "at rest" speed, in smallest block dimensions per second
 REST_WINDOW = 0.25  # s: how long everything must stay at rest before the label is final
+SWAY_SPEED = 0.08  # 1/s: a sway slower than this (smallest block dimensions per second) ...
+SWAY_DISP = 0.25  # ... within this fraction of tau, slowing and returning, is a stable tower
 REST_MIN_TIME = 0.3  # s: never call a scene at rest before this (slow knife-edge starts)
 CHECK_PERIOD = 0.02  # s: how often the simulating backends look at the scene
 
@@ -57,40 +62,49 @@ def validate_run_args(seconds: float, hz: int, tau: float | None) -> None:
 class Monitor:
     """Watches one simulation; ``observe`` returns a stop reason once the label is known.
 
-    initial: block centres at t = 0, shape (N, 3), m.  half_diag: half the diagonal of each block,
-    shape (N,), m (turns angular speed into the speed of the block's fastest corner).
+    initial: block centres at t = 0, shape (N, 3) (or (N, 2) for planar engines), m.
+    half_diag: half the diagonal of each block, shape (N,), m (turns angular speed into the speed
+    of the block's fastest corner). rest_speed, sway_speed: m/s (see the module constants).
     """
 
     initial: np.ndarray
     half_diag: np.ndarray
     tau: float
     rest_speed: float
+    sway_speed: float
     early_exit: bool
-    rest_since: float | None = None
+    history: list[tuple[float, float, float]] = field(default_factory=list)  # (t, speed, disp)
     displacements: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
     def for_scene(cls, scene: Scene, tau: float, early_exit: bool) -> Monitor:
         half_diag = 0.5 * np.linalg.norm(scene.sizes, axis=1)
-        speed = REST_SPEED * scene_scale(scene)
-        return cls(scene.centers, half_diag, tau, speed, early_exit, None, np.zeros(len(scene)))
+        scale = scene_scale(scene)
+        return cls(scene.centers, half_diag, tau, REST_SPEED * scale, SWAY_SPEED * scale, early_exit)
 
     def observe(self, t: float, centers: np.ndarray, lin: np.ndarray, ang: np.ndarray) -> str | None:
-        """Record the state at time ``t`` (s); centres (N, 3) m, lin / ang speeds (N,) m/s, rad/s."""
+        """Record the state at time ``t`` (s); centres m, lin / ang speeds (N,) m/s, rad/s."""
         self.displacements = np.linalg.norm(centers - self.initial, axis=1)
         if not self.early_exit:
             return None
-        if self.displacements.max(initial=0.0) > self.tau:
+        disp = float(self.displacements.max(initial=0.0))
+        if disp > self.tau:
             return "moved"
-        fastest = lin + ang * self.half_diag
-        if fastest.max(initial=0.0) >= self.rest_speed:
-            self.rest_since = None
+        self.history.append((t, float((lin + ang * self.half_diag).max(initial=0.0)), disp))
+        while t - self.history[1 if len(self.history) > 1 else 0][0] >= REST_WINDOW - 1e-9:
+            self.history.pop(0)
+        if t < REST_MIN_TIME or t - self.history[0][0] < REST_WINDOW - 1e-9:
             return None
-        if self.rest_since is None:
-            self.rest_since = t
-        if t >= REST_MIN_TIME and t - self.rest_since >= REST_WINDOW:
-            return "at_rest"
-        return None
+        return "at_rest" if self._resting() else None
+
+    def _resting(self) -> bool:
+        """Still for the whole window, or a small sway that is dying out (not a slow topple)."""
+        speeds = [h[1] for h in self.history]
+        if max(speeds) < self.rest_speed:
+            return True
+        disps = [h[2] for h in self.history]
+        small = max(speeds) < self.sway_speed and max(disps) < SWAY_DISP * self.tau
+        return small and speeds[-1] < speeds[0] and disps[-1] < disps[0]
 
     def result(self, steps: int, reason: str, extra: dict[str, object]) -> StabilityResult:
         """The StabilityResult for the displacements seen last."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from goalrl.backends._analytic import decide
+from goalrl.backends._analytic import decide, support_margins
 from goalrl.backends._contacts import boxes_of, find_contacts
 from goalrl.backends._monitor import default_tau, empty_result, scene_scale, validate_run_args
 from goalrl.backends.base import DEFAULT_HZ, DEFAULT_SECONDS, StabilityResult, register_backend
@@ -34,6 +34,22 @@ def analytic_stable(scene: Scene, validate: bool = True) -> tuple[bool, str, tup
     contacts = find_contacts(boxes, CONTACT_TOL * scale)
     v = decide(boxes, contacts, scale, planar=scene.is_single_layer())
     return v.stable, v.rule, v.failing
+
+
+def support_margin(scene: Scene) -> float | None:
+    """Smallest distance (m) by which a carried centre of mass lies inside its support edge
+    (negative: outside) when every block rests on exactly one body; None otherwise or when empty.
+
+    A measure of how close a tower is to a knife edge (used by the benchmark and for analysis).
+    """
+    if not len(scene):
+        return None
+    boxes = boxes_of(scene)
+    contacts = find_contacts(boxes, CONTACT_TOL * scene_scale(scene))
+    vertical = [c for c in contacts if c.axis == 2]
+    if sorted(c.b for c in vertical) != list(range(len(scene))):
+        return None
+    return float(support_margins(boxes, vertical).min())
 
 
 @register_backend("grid")
