@@ -104,12 +104,14 @@ def bench_adapter(env: str, n: int, seconds: float) -> dict:
 
 
 def bench_torchrl_gymenv(env: str, n: int, seconds: float) -> dict:
-    from torchrl.envs import GymEnv
+    """TorchRL's GymEnv of the adapter; N > 1 as a SerialEnv of N of them (GymEnv's own num_envs
+    would start N worker processes)."""
+    from torchrl.envs import GymEnv, SerialEnv
 
     import goalrl.envs.gym  # noqa: F401
 
     env_id, kwargs = CORES[env]
-    wrapped = GymEnv(env_id, num_envs=n, **kwargs) if n > 1 else GymEnv(env_id, **kwargs)
+    wrapped = GymEnv(env_id, **kwargs) if n == 1 else SerialEnv(n, lambda: GymEnv(env_id, **kwargs))
     state = {"td": wrapped.reset()}
 
     def step(i: int) -> None:
