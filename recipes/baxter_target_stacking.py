@@ -1,0 +1,196 @@
+"""Recipe: trained GDQN target-stacking policies judged by grid, pymunk and pybullet envs and
+carried out by Baxter (pybullet, full physics); success rates side by side, gaps explained.
+
+For 2 and 3 blocks, one GDQN+DT policy (``--run-2`` / ``--run-3``, else trained here and reused
+when finished) is rolled greedily: K episodes per env backend (same seed, so the same targets and
+spawns), then E episodes one at a time (pybullet env, N = 1) whose moves Baxter executes; the
+robot's success = the env episode built the target AND Baxter's blocks ended within tau of it
+AND stood 2 s of physics. The paper has no robot numbers for target stacking: the reference
+column is its GDQN SR (2 blocks 0.72, 3 blocks 0.67). One episode per block count goes to
+``--record`` (rerun: block poses, joint angles, camera frames).
+
+    python recipes/baxter_target_stacking.py --scale default
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from goalrl.agents.config import TrainConfig
+from goalrl.agents.policy import load_policy
+from goalrl.agents.sweep import cached_result
+from goalrl.agents.train import train
+from goalrl.envs import TargetStackingEnv
+from goalrl.results import Row, write_results
+from goalrl.robot_episode import Policy, RobotEpisode, first_outcomes, run_robot_episode
+from goalrl.robot_recording import read_robot_recording, record_robot
+
+NAME = "baxter_target_stacking"
+BACKENDS = ("grid", "pymunk", "pybullet")
+PAPER_GDQN_SR = {2: 0.72, 3: 0.67}
+# scale -> (training steps per block count, env episodes per backend, Baxter episodes)
+SCALES: dict[str, tuple[dict[int, int], int, int]] = {
+    "smoke": ({2: 1_000, 3: 1_000}, 8, 1),
+    "default": ({2: 200_000, 3: 300_000}, 100, 10),
+}
+FRAME_EVERY = 4  # executed steps between camera frames
+
+
+def config_for(scale: str, blocks: int, seed: int) -> TrainConfig:
+    """The GDQN+DT run used when no ``--run-N`` is given (the paper's protocol, fewer steps)."""
+    cfg = TrainConfig(env="stacking", blocks=blocks, agent="gdqn", reward="distance",
+                      steps=SCALES[scale][0][blocks], seed=seed)
+    if scale == "smoke":
+        return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
+    return cfg
+
+
+def policy_run(args: argparse.Namespace, blocks: int) -> Path:
+    """The run folder of the ``blocks``-block policy: given, finished, or trained now."""
+    given = getattr(args, f"run_{blocks}")
+    if given:
+        return Path(given)
+    cfg = config_for(args.scale, blocks, args.seed)
+    out = Path(args.runs) / f"gdqn_dt_{blocks}b" if args.scale == "default" else \
+        Path(args.runs) / args.scale / f"gdqn_dt_{blocks}b"
+    if cached_result(cfg, out) is None:
+        print(f"training {blocks}-block GDQN+DT ({cfg.steps} steps) -> {out}")
+        train(cfg, out, progress=False)
+    return out
+
+
+def env_rates(policy: Policy, blocks: int, episodes: int, seed: int) -> dict[str, list[str]]:
+    """Outcome of each of ``episodes`` first episodes per backend (same seed: same episodes)."""
+    out = {}
+    for backend in BACKENDS:
+        env = TargetStackingEnv(blocks, backend=backend, batch_size=[episodes], seed=seed)
+        out[backend] = first_outcomes(policy, env)
+        env.close()
+    return out
+
+
+def robot_runs(policy: Policy, blocks: int, episodes: int, seed: int) -> list[RobotEpisode]:
+    """``episodes`` single episodes (pybullet env, seeds seed, seed + 1, ...) executed by Baxter."""
+    runs = []
+    for k in range(episodes):
+        env = TargetStackingEnv(blocks, backend="pybullet", batch_size=[1], seed=seed + k)
+        ep = run_robot_episode(policy, env, frame_every=FRAME_EVERY)
+        env.close()
+        err = 1e3 * ep.errors.max() if ep.errors.size else float("nan")
+        print(f"  baxter {blocks}b #{k}: {ep.rollout.target} env {ep.rollout.outcome}, built "
+              f"{ep.robot_built}, standing {ep.standing}, max error {err:.2f} mm")
+        runs.append(ep)
+    return runs
+
+
+def rate(flags: Sequence[bool]) -> tuple[float, float]:
+    """Success rate and its binomial standard error."""
+    p = sum(flags) / len(flags) if flags else 0.0
+    return p, math.sqrt(p * (1 - p) / len(flags)) if flags else 0.0
+
+
+def rows_for(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> list[Row]:
+    """SR per env backend, on Baxter's episodes in the env, and executed by Baxter."""
+    paper: dict[str, float | None] = {"SR": PAPER_GDQN_SR[blocks]}
+    rows = []
+    for backend, outs in outcomes.items():
+        sr, se = rate([o == "success" for o in outs])
+        rows.append(Row(f"{blocks} blocks, {backend} env ({len(outs)} ep.)", {"SR": sr}, paper,
+                        {"SR": se}))
+    sr, se = rate([ep.rollout.success for ep in robot])
+    rows.append(Row(f"{blocks} blocks, pybullet env, Baxter's {len(robot)} ep.", {"SR": sr}, paper,
+                    {"SR": se}))
+    sr, se = rate([ep.success for ep in robot])
+    rows.append(Row(f"{blocks} blocks, Baxter-executed ({len(robot)} ep.)", {"SR": sr}, paper,
+                    {"SR": se}))
+    return rows
+
+
+def summary(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> dict[str, Any]:
+    """Outcome counts, backend disagreements with grid, and the robot's per-episode record."""
+    differ = {b: sum(g != o for g, o in zip(outcomes["grid"], outs, strict=True))
+              for b, outs in outcomes.items() if b != "grid"}
+    eps = [{"target": ep.rollout.target, "env": ep.rollout.outcome, "built": ep.robot_built,
+            "standing": ep.standing, "errors_mm": [round(1e3 * e, 3) for e in ep.errors],
+            "settle_mm": [round(1e3 * e, 3) for e in ep.settle]} for ep in robot]
+    lost = sum(ep.rollout.success and not ep.success for ep in robot)
+    return {"outcomes": {b: dict(Counter(o)) for b, o in outcomes.items()},
+            "episodes_differing_from_grid": differ, "robot_episodes": eps,
+            "env_successes_lost_by_robot": lost}
+
+
+def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
+    """One episode per block count (a robot success first, else any executed one) to ``path``."""
+    chosen = [next((e for e in eps if e.success), next((e for e in eps if e.execution), None))
+              for eps in robot.values()]
+    picked = [e for e in chosen if e is not None and e.execution is not None]
+    if not picked:
+        print("nothing executed: no recording written")
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    title = "; ".join(f"{len(e.plans)} blocks, target {e.rollout.target}: env {e.rollout.outcome}, "
+                      f"robot built {e.robot_built}, standing {e.standing}" for e in picked)
+    record_robot(path, [e.logs for e in picked],
+                 [e.execution.intended.sizes / 2 for e in picked if e.execution], title=title)
+    rows = read_robot_recording(path)
+    print(f"recording: {path} ({rows.get('robot/joints/right_s0', 0)} steps, "
+          f"{rows.get('robot/camera', 0)} frames); watch with `rerun {path}`")
+
+
+def notes_for(extra: dict[str, Any], scale: str) -> str:
+    lines = [f"Scale {scale}. SR ± binomial standard error. Env rows: first episode of each of K "
+             "batched envs (one seed, so every backend sees the same targets and spawns). Baxter "
+             "rows: single episodes rolled in the pybullet env, executed on a 3 cm grid (the env's "
+             "5 cm cell is outside Baxter's verified workspace), success = env success AND every "
+             "block within tau (3 mm) of the target AND standing after 2 s of physics."]
+    for n, s in extra.items():
+        lines.append(f"{n}: outcomes {s['outcomes']}; episodes whose outcome differs from grid: "
+                     f"{s['episodes_differing_from_grid']}; env successes lost by the robot: "
+                     f"{s['env_successes_lost_by_robot']} of the Baxter episodes.")
+    return "\n\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scale", choices=SCALES, default="default")
+    p.add_argument("--run-2", default=None, help="finished 2-block run folder (policy_best.pt)")
+    p.add_argument("--run-3", default=None, help="finished 3-block run folder (policy_best.pt)")
+    p.add_argument("--blocks", default="2,3", help="comma-separated block counts (2, 3)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", default="runs/baxter", help="folder of the trained runs")
+    p.add_argument("--results", default="results")
+    p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
+    rows, extra, robot, runs = [], {}, {}, {}
+    for n in [int(b) for b in args.blocks.split(",")]:
+        runs[n] = str(policy_run(args, n))
+        policy = load_policy(runs[n])
+        outcomes = env_rates(policy, n, episodes, args.seed)
+        robot[n] = robot_runs(policy, n, robot_eps, args.seed)
+        rows += rows_for(n, outcomes, robot[n])
+        extra[f"{n} blocks"] = summary(n, outcomes, robot[n])
+        for row in rows[-5:]:
+            print(f"{row.label}: SR {row.ours['SR']:.3f}")
+    record(Path(args.record), robot)
+    write_results(NAME, rows, title="Target stacking: env backends vs Baxter-executed (SR)",
+                  config={"scale": args.scale, "seed": args.seed, "runs": runs,
+                          "env_episodes": episodes, "robot_episodes": robot_eps},
+                  wall_time_s=time.perf_counter() - start, notes=notes_for(extra, args.scale),
+                  out_dir=args.results, extra=extra)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
