@@ -125,12 +125,56 @@ def judge(structures: list[tuple[str, list[int]]], grid_size: tuple[int, int]) -
     return rows
 
 
+def classify(placements: list[tuple[int, int, int]], grid_size: tuple[int, int]) -> str:
+    """Why backends may differ: "side contact" (a block touches another side by side: the grid LP
+    can hold it by pre-loaded friction), "knife edge" (a tree whose carried centre of mass lies
+    exactly over a support edge), "multi support" or "other" (neither)."""
+    owner = np.full(grid_size, -1)
+    for k, (o, r, c) in enumerate(placements):
+        for rr, cc in block_cells(o, r, c):
+            owner[rr, cc] = k
+    side = (owner[:, :-1] >= 0) & (owner[:, 1:] >= 0) & (owner[:, :-1] != owner[:, 1:])
+    if side.any():
+        return "side contact"
+    h = grid_size[0]
+    below = {}
+    for k, (o, r, c) in enumerate(placements):
+        bottom = r + BLOCK_ROWS[o]
+        under = {-1} if bottom == h else set(owner[bottom, c : c + BLOCK_COLS[o]].tolist()) - {-1}
+        if len(under) != 1:
+            return "multi support"
+        below[k] = under.pop()
+    mass = [BLOCK_ROWS[o] * BLOCK_COLS[o] * 1.0 for o, _, _ in placements]
+    moment = [m * (c + BLOCK_COLS[o] / 2) for m, (o, _, c) in zip(mass, placements, strict=True)]
+    for k in sorted(range(len(placements)), key=lambda i: placements[i][1]):  # top first
+        if below[k] >= 0:
+            mass[below[k]] += mass[k]
+            moment[below[k]] += moment[k]
+    for k, (o, _, c) in enumerate(placements):
+        if below[k] < 0:
+            continue
+        so, _, sc = placements[below[k]]
+        lo, hi = max(c, sc), min(c + BLOCK_COLS[o], sc + BLOCK_COLS[so])
+        if moment[k] / mass[k] in (lo, hi):
+            return "knife edge"
+    return "other"
+
+
 def describe(row: dict, grid_size: tuple[int, int]) -> str:
     blocks = ", ".join(f"{ORIENT_NAMES[o]}@({r},{c})" for o, r, c in row["placements"])
     grid = paint(row["placements"], grid_size)
     art = "\n".join("    " + "".join("#" if v else "." for v in line) for line in grid)
     verdicts = " ".join(f"{b}={'stable' if row[b] else 'collapse'}" for b in BACKENDS)
-    return f"{row['label']}: {blocks}\n  {verdicts}\n{art}"
+    return f"{row['label']}: {blocks} [{row['kind']}]\n  {verdicts}\n{art}"
+
+
+def _kinds(rows: list[dict]) -> dict[str, int]:
+    """Counts of (kind, verdicts) among disagreements, e.g. "side contact: grid=S pymunk=C ..."."""
+    out: dict[str, int] = {}
+    for r in rows:
+        key = f"{r['kind']}: " + " ".join(f"{b}={'S' if r[b] else 'C'}" for b in BACKENDS)
+        out[key] = out.get(key, 0) + 1
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
 
 def main() -> None:
@@ -149,12 +193,15 @@ def main() -> None:
     rows = judge(structures, grid_size)
     disagree = [r for r in rows if len({r[b] for b in BACKENDS}) > 1]
     for r in disagree:
+        r["kind"] = classify(r["placements"], grid_size)
+    for r in disagree:
         print(describe(r, grid_size))
     pool_rows = [r for r in rows if not r["label"].startswith(("random", "drop"))]
     summary = {
         "structures": len(rows), "pool_prefixes": len(pool_rows),
         "pool_disagreements": sum(len({r[b] for b in BACKENDS}) > 1 for r in pool_rows),
         "disagreements": len(disagree),
+        "disagreement_kinds": _kinds(disagree),
         "stable_fraction": {b: sum(r[b] for r in rows) / len(rows) for b in BACKENDS},
         "pairwise_agreement": {
             f"{a}-{b}": sum(r[a] == r[b] for r in rows) / len(rows)
