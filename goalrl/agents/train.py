@@ -124,7 +124,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     env = make_env(cfg, cfg.n_envs, cfg.seed)
     test_env = make_env(cfg, test_env_count(cfg, env), cfg.seed + TEST_SEED_OFFSET)
     shape, n_actions = grid_shape_of(env), int(env.action_spec.space.n)
@@ -132,10 +132,11 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
         shape, n_actions, use_goal=cfg.agent == "gdqn", arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
     )
     history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     if cfg.record:
         _record(cfg, out, test_env, shape)
     results = summarize(cfg, history, wall)
+    results["cpu_time_s"] = round(cpu, 2)  # this process's CPU time: the one-core cost on a shared machine
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, sort_keys=True))
     plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg))
     return results
