@@ -48,8 +48,9 @@ def run_seeds(
         if res is None and reuse_only:
             return None
         res = res or train(run_cfg, out, progress=progress)
-        runs.append({k: res[k] for k in ("success_rate", "overlap_ratio", "final_success_rate",
-                                           "best_epoch", "wall_time_s", "steps_per_s", "seed")})
+        keys = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch",
+                "wall_time_s", "cpu_time_s", "steps_per_s", "seed")
+        runs.append({k: res.get(k) for k in keys})
     return summarize_seeds(label, runs)
 
 
