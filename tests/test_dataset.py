@@ -15,7 +15,7 @@ import torch
 from PIL import Image
 
 from goalrl.cli import main
-from goalrl.vision.dataset import GenerateConfig, TowerDataset, generate, split_of
+from goalrl.vision.dataset import GenerateConfig, TowerDataset, generate, index_finished, split_of
 from goalrl.vision.dataset_meta import dataset_digest
 
 TINY = GenerateConfig(groups=("4B-2D-Uni", "6B-3D-NonUni"), per_group=4, image_size=64, seed=0)
@@ -122,7 +122,9 @@ def test_resume_after_kill_9_completes_identically_and_leaves_no_worker(tmp_path
     workers = _children(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert 0 < len(list((out / "records").glob("*.json"))) < 8  # killed mid-run
+    finished = len(list((out / "records").glob("*.json")))
+    assert 0 < finished < 8  # killed mid-run
+    assert index_finished(out) == finished == len(_rows(out))  # a stopped run is usable as is
     (out / "images" / ".6B-3D-NonUni-00003.png.x1y2.tmp").write_bytes(b"half a png")  # a torn write
     (out / "images" / "metadata.jsonl").write_text('{"id": "4B-2D-Uni-00000"}\n{"trunc')
     assert main(["data", "generate", "--out", str(out), *TINY_ARGS, "--workers", "1", "--no-progress"]) == 0

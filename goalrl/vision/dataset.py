@@ -41,7 +41,9 @@ SPLIT_STREAM = 2**32 - 1  # third entropy word of the split generator (scene ind
 MAX_PER_GROUP = 1_000_000
 FOLDERS = ("images", "masks", "after", "records")
 
-__all__ = ["GenerateConfig", "GenerateReport", "generate", "split_of", "TowerDataset"]
+__all__ = [
+    "GenerateConfig", "GenerateReport", "generate", "index_finished", "split_of", "TowerDataset",
+]
 
 
 @dataclass(frozen=True)
@@ -92,13 +94,16 @@ def generate(
     """Generate (or resume) the dataset ``config`` describes in folder ``out``.
 
     ``workers`` defaults to all cores. Raises ValueError, writing nothing, on bad input or when
-    ``out`` holds anything but a dataset of this very configuration.
+    ``out`` holds anything but a dataset of this very configuration. Scenes are built index-major
+    (index 0 of every group, then index 1, ...), so a stopped run made usable with
+    ``index_finished`` has every group about equally far and balanced.
     """
     workers = _check_run(config, workers, executor)
     root = Path(out)
     dataset_meta.prepare_folder(root, config)
     jobs = plan(config)
     todo = [job for job in jobs if not _finished(root, scene_id(job[0], job[1]))]
+    todo.sort(key=lambda job: job[1])  # index-major: every group grows evenly (stable sort)
     timings = _run(root, config, todo, workers, executor, progress, resumed=len(jobs) - len(todo))
     summary = _finalize(root, config, jobs)
     return GenerateReport(root, len(todo), len(jobs) - len(todo), timings, summary)
@@ -177,6 +182,22 @@ def _write_scene(root: Path, output: SceneOutput) -> float:
     atomic_write_bytes(root / "after" / f"{sid}.png", output.after_png)
     atomic_write_text(root / "records" / f"{sid}.json", dataset_meta.dumps(output.row))
     return time.perf_counter() - t0
+
+
+def index_finished(out: str | os.PathLike[str]) -> int:
+    """Write images/metadata.jsonl from the scenes finished so far (a stopped run); return rows.
+
+    The next ``generate`` with the same configuration completes the dataset as usual.
+    """
+    root = Path(out)
+    meta_path = root / dataset_meta.METADATA_NAME
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"no tower dataset at {root}: {meta_path} is missing")
+    config = dataset_meta.config_from(json.loads(meta_path.read_text()))
+    done = [j for j in plan(config) if _finished(root, scene_id(j[0], j[1]))]
+    rows = [json.loads((root / "records" / f"{scene_id(g, i)}.json").read_text()) for g, i, _ in done]
+    atomic_write_text(root / "images" / "metadata.jsonl", "".join(dataset_meta.dumps(r) + "\n" for r in rows))
+    return len(rows)
 
 
 def _finalize(root: Path, config: GenerateConfig, jobs: list[Job]) -> dict[str, Any]:

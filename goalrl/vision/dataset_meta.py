@@ -41,6 +41,13 @@ def metadata(config: GenerateConfig) -> dict[str, Any]:
     }
 
 
+def config_from(meta: dict[str, Any]) -> GenerateConfig:
+    """The GenerateConfig recorded in a metadata.json dict."""
+    fields = dict(meta["config"])
+    fields["groups"] = tuple(fields["groups"])
+    return GenerateConfig(**fields)
+
+
 def _label_definition() -> str:
     from goalrl.backends._monitor import TAU_RELATIVE
 
