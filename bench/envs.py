@@ -36,6 +36,7 @@ WARMUP = 3  # calls before timing
 # minutes (misses in the timed window are still counted and reported)
 STACKING_WARMUP_ENV_STEPS = 2_000_000
 STACKING_WARMUP_CALLS = (30, 2000)  # (min, max) calls
+BACKEND_WARMUP = 200  # calls, for the per-backend N=64 rows (cache on; none with the cache off)
 ADAPTER_SIZES = (1, 64)  # one Python object per env: throughput is flat in N beyond this
 CORES = {"stacking": ("goalrl/TargetStacking-v0", {"n_blocks": 3}), "navigation": ("goalrl/GridNavigation-v0", {"size": 5})}
 
@@ -66,7 +67,7 @@ def make_core(env: str, n: int, **kwargs):
     return cls(batch_size=[n], seed=0, **{**defaults, **kwargs})
 
 
-def bench_batched(env: str, n: int, seconds: float, **kwargs) -> dict:
+def bench_batched(env: str, n: int, seconds: float, warmup_cap: int | None = None, **kwargs) -> dict:
     core = make_core(env, n, **kwargs)
     gen = torch.Generator().manual_seed(0)
     actions = torch.randint(0, len(core.action_names), (64, n), generator=gen)
@@ -78,7 +79,8 @@ def bench_batched(env: str, n: int, seconds: float, **kwargs) -> dict:
     if not hasattr(core, "cache_stats"):
         return timed(step, n, seconds)
     lo, hi = STACKING_WARMUP_CALLS
-    for i in range(min(hi, max(lo, STACKING_WARMUP_ENV_STEPS // n))):
+    calls = min(hi if warmup_cap is None else warmup_cap, max(lo, STACKING_WARMUP_ENV_STEPS // n))
+    for i in range(calls if core.stability.enabled else 0):
         step(i)
     before = (core.cache_stats.hits, core.cache_stats.misses)
     row = timed(step, n, seconds)
@@ -142,7 +144,7 @@ def backend_rows(backends: tuple[str, ...], seconds: float) -> list[dict]:
     for backend in tqdm(backends, desc="backends"):
         for cache in (True, False):
             row = {"kind": "batched", "env": "stacking", "backend": backend, "n_envs": 64, "cache": cache}
-            row.update(bench_batched("stacking", 64, seconds, backend=backend, cache=cache))
+            row.update(bench_batched("stacking", 64, seconds, backend=backend, cache=cache, warmup_cap=BACKEND_WARMUP))
             row["peak_rss_mb"] = round(peak_rss_mb(), 1)
             rows.append(row)
     return rows
