@@ -126,3 +126,18 @@ def test_bad_arguments() -> None:
         GridNavigationEnv(size=1)
     with pytest.raises(ValueError, match=r"batch_size must be \[N\] with N >= 1, got \[2, 3\]"):
         GridNavigationEnv(batch_size=[2, 3])
+
+
+def test_maybe_reset_matches_torchrl_merge() -> None:
+    from torchrl.envs import EnvBase
+
+    a = GridNavigationEnv(batch_size=[16], max_steps=4, seed=2)
+    b = GridNavigationEnv(batch_size=[16], max_steps=4, seed=2)
+    ta, tb = a.reset(), b.reset()
+    for i in range(12):
+        action = torch.tensor([(i * 5 + k) % 4 for k in range(16)])
+        _, ta = a.step_and_maybe_reset(ta.set("action", action))
+        tb = b.step(tb.set("action", action))
+        tb = EnvBase.maybe_reset(b, tb["next"].exclude("reward"))  # TorchRL's masked merge
+        keys = ta.exclude("action").keys()
+        assert (ta.select(*keys) == tb.select(*keys)).all()

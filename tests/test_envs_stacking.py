@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict, TensorDictBase
+from torchrl.envs import EnvBase
 from torchrl.envs.utils import check_env_specs
 
 from goalrl.envs import TargetStackingEnv
@@ -171,7 +172,7 @@ def test_maybe_reset_matches_torchrl_merge() -> None:
         action = torch.tensor([(i * 7 + k) % 3 for k in range(32)])
         _, ta = a.step_and_maybe_reset(ta.set("action", action))
         tb = b.step(tb.set("action", action))
-        tb = super(TargetStackingEnv, b).maybe_reset(tb["next"].exclude("reward"))
+        tb = EnvBase.maybe_reset(b, tb["next"].exclude("reward"))  # TorchRL's masked merge
         assert (ta.exclude("action") == tb.select(*ta.exclude("action").keys())).all()
 
 
