@@ -160,6 +160,32 @@ def run_robot_episode(policy: Policy, env: TargetStackingEnv, *, frame_every: in
                         r.tau, r.logs)
 
 
+@dataclass(frozen=True)
+class Disturbance:
+    """The first time a released block moved more than tau (m) from where it was released:
+    which block, by how much (m), and the executed step (event, block handled, its cell)."""
+
+    moved_block: int
+    displacement: float
+    event: str
+    handled_block: int
+    cell: tuple[int, int] | None
+
+
+def first_disturbance(episode: RobotEpisode) -> Disturbance | None:
+    """Where a standing failure began (None when every block stayed within tau)."""
+    if episode.execution is None:
+        return None
+    placed = episode.execution.placed
+    for log in episode.logs:
+        n = log.block + (log.event in ("release", "checked"))  # blocks released by now
+        moved = np.linalg.norm(log.centers[:n] - placed[:n], axis=1)
+        if n and moved.max() > episode.tau:
+            k = int(moved.argmax())
+            return Disturbance(k, float(moved[k]), log.event, log.block, log.cell)
+    return None
+
+
 def record_episode(path: str | Path, episode: RobotEpisode) -> dict[str, int]:
     """Write the executed episode to an .rrd file (``goalrl.robot_recording`` entities)."""
     if episode.execution is None:

@@ -15,6 +15,7 @@ column is its GDQN SR (2 blocks 0.72, 3 blocks 0.67). One episode per block coun
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -32,7 +33,13 @@ from goalrl.agents.sweep import cached_result
 from goalrl.agents.train import train
 from goalrl.envs import TargetStackingEnv
 from goalrl.results import Row, write_results
-from goalrl.robot_episode import Policy, RobotEpisode, first_outcomes, run_robot_episode
+from goalrl.robot_episode import (
+    Policy,
+    RobotEpisode,
+    first_disturbance,
+    first_outcomes,
+    run_robot_episode,
+)
 from goalrl.robot_recording import read_robot_recording, record_robot
 
 NAME = "baxter_target_stacking"
@@ -41,7 +48,7 @@ PAPER_GDQN_SR = {2: 0.72, 3: 0.67}
 # scale -> (training steps per block count, env episodes per backend, Baxter episodes)
 SCALES: dict[str, tuple[dict[int, int], int, int]] = {
     "smoke": ({2: 1_000, 3: 1_000}, 8, 1),
-    "default": ({2: 200_000, 3: 300_000}, 100, 10),
+    "default": ({2: 200_000, 3: 300_000}, 100, 20),
 }
 FRAME_EVERY = 4  # executed steps between camera frames
 
@@ -116,17 +123,33 @@ def rows_for(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpiso
     return rows
 
 
-def summary(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> dict[str, Any]:
-    """Outcome counts, backend disagreements with grid, and the robot's per-episode record."""
+def summary(outcomes: dict[str, list[str]], robot: list[RobotEpisode], seed: int) -> dict[str, Any]:
+    """Outcome counts, backend disagreements with grid, and the robot's per-episode record
+    (episode k was seeded ``seed + k``)."""
     differ = {b: sum(g != o for g, o in zip(outcomes["grid"], outs, strict=True))
               for b, outs in outcomes.items() if b != "grid"}
     eps = [{"target": ep.rollout.target, "env": ep.rollout.outcome, "built": ep.robot_built,
             "standing": ep.standing, "errors_mm": [round(1e3 * e, 3) for e in ep.errors],
-            "settle_mm": [round(1e3 * e, 3) for e in ep.settle]} for ep in robot]
-    lost = sum(ep.rollout.success and not ep.success for ep in robot)
+            "settle_mm": [round(1e3 * e, 3) for e in ep.settle], "seed": seed + k,
+            "disturbance": _asdict(first_disturbance(ep))} for k, ep in enumerate(robot)]
+    lost = [_lost(ep, seed + k) for k, ep in enumerate(robot) if ep.rollout.success and not ep.success]
     return {"outcomes": {b: dict(Counter(o)) for b, o in outcomes.items()},
             "episodes_differing_from_grid": differ, "robot_episodes": eps,
             "env_successes_lost_by_robot": lost}
+
+
+def _asdict(d: Any) -> dict[str, Any] | None:
+    return dataclasses.asdict(d) if d is not None else None
+
+
+def _lost(ep: RobotEpisode, seed: int) -> str:
+    """Why Baxter failed an episode the env counts as a success, in words."""
+    d = first_disturbance(ep)
+    where = "the 2 s physics check" if d is None or d.event == "checked" else \
+        f"{d.event} of block {d.handled_block} to cell {d.cell}"
+    moved = f"block {d.moved_block} moved {1e3 * d.displacement:.2f} mm" if d else \
+        f"max error {1e3 * ep.errors.max():.2f} mm"
+    return f"{ep.rollout.target} (seed {seed}): {moved} during {where}"
 
 
 def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
@@ -155,8 +178,9 @@ def notes_for(extra: dict[str, Any], scale: str) -> str:
              "block within tau (3 mm) of the target AND standing after 2 s of physics."]
     for n, s in extra.items():
         lines.append(f"{n}: outcomes {s['outcomes']}; episodes whose outcome differs from grid: "
-                     f"{s['episodes_differing_from_grid']}; env successes lost by the robot: "
-                     f"{s['env_successes_lost_by_robot']} of the Baxter episodes.")
+                     f"{s['episodes_differing_from_grid']}; env successes Baxter lost: "
+                     f"{len(s['env_successes_lost_by_robot'])} ("
+                     f"{'; '.join(s['env_successes_lost_by_robot']) or 'none'}).")
     return "\n\n".join(lines)
 
 
@@ -180,7 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         outcomes = env_rates(policy, n, episodes, args.seed)
         robot[n] = robot_runs(policy, n, robot_eps, args.seed)
         rows += rows_for(n, outcomes, robot[n])
-        extra[f"{n} blocks"] = summary(n, outcomes, robot[n])
+        extra[f"{n} blocks"] = summary(outcomes, robot[n], args.seed)
         for row in rows[-5:]:
             print(f"{row.label}: SR {row.ours['SR']:.3f}")
     record(Path(args.record), robot)

@@ -15,6 +15,7 @@ from goalrl.envs.stacking import DOWN
 from goalrl.robot_episode import (
     OUTCOMES,
     RobotEpisode,
+    first_disturbance,
     first_outcomes,
     plans_of,
     record_episode,
@@ -108,3 +109,16 @@ def test_recipe_smoke(tmp_path: Path):
     executed = [e for e in res["extra"]["2 blocks"]["robot_episodes"] if e["errors_mm"]]
     if executed:  # the smoke policy released a block: Baxter placed it and it was recorded
         assert read_robot_recording(tmp_path / "ep.rrd")["robot/joints/right_s0"] > 0
+
+
+def test_expert_episode_has_no_disturbance(episode):
+    assert first_disturbance(episode) is None
+
+
+def test_collapse_in_the_env_falls_on_baxter_too():
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    ep = run_robot_episode(always_down, env, check_seconds=0.5)
+    assert ep.rollout.outcome == "collapse" and not ep.standing and not ep.success
+    d = first_disturbance(ep)
+    assert d is not None and d.moved_block == 1 and d.displacement > ep.tau
+    assert ep.settle[0] < ep.tau < ep.settle[1]  # the base stays, the overhanging block falls
