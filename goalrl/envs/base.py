@@ -90,7 +90,10 @@ class GoalEnvBase(EnvBase):
         if done is None or not bool(done.any()):
             return tensordict
         reset = TensorDict({"_reset": done.reshape(self.n_envs, 1).clone()}, batch_size=self.batch_size)
-        return tensordict.update(self._reset(reset))
+        tensordict.update(self._reset(reset))
+        for key in ("done", "terminated", "truncated"):  # no env is done after this
+            tensordict.set(key, torch.zeros_like(done))
+        return tensordict
 
     def read_action(self, tensordict: TensorDictBase) -> torch.Tensor:
         """The action as int64 [N]; ValueError naming the choices when a value is out of range."""
