@@ -95,3 +95,11 @@ def test_cli_errors(argv: list[str], message: str, tmp_path: Path,
 def test_replay_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["replay", str(tmp_path / "nope.rrd")]) == 2
     assert f"no recording at {tmp_path / 'nope.rrd'}" in capsys.readouterr().err
+
+
+def test_her_on_stacking_survives_a_wrapped_buffer(tmp_path: Path) -> None:
+    # trajectory writes into a full storage: torchrl's own cache key would raise here
+    cfg = TrainConfig(env="stacking", blocks=2, her=True, steps=4000, epochs=4, buffer_size=500,
+                      test_steps=100, n_envs=16, frames_per_batch=64)
+    res = train(cfg, tmp_path, progress=False)
+    assert len(res["history"]) == 4 and res["overlap_ratio"] is not None

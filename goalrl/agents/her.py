@@ -18,6 +18,7 @@ the relabelled transition is not bootstrapped past its goal.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -46,9 +47,22 @@ def make_her_reward_fn(reward: str) -> Callable[[TensorDictBase], torch.Tensor]:
     return reward_fn
 
 
+class GoalHERReplayBuffer(HERReplayBuffer):
+    """``HERReplayBuffer`` with a scalar episode-cache key.
+
+    torchrl 0.15 keys its episode-boundary cache on the storage's ``_last_cursor``; after trajectory
+    writes into a full storage that cursor is a tensor whose length changes between writes, and
+    comparing two such keys raises ("The size of tensor a (125) must match the size of tensor b").
+    The write count identifies the storage's content just as well and is an int.
+    """
+
+    def _storage_cache_key(self, storage: Any) -> tuple:
+        return (len(storage), int(self.write_count), bool(getattr(storage, "_is_full", False)))
+
+
 def make_her_buffer(cfg: TrainConfig, storage: LazyTensorStorage) -> HERReplayBuffer:
     """``HERReplayBuffer`` with the 'future' strategy over ``storage``, goals from next/achieved_goal."""
-    return HERReplayBuffer(
+    return GoalHERReplayBuffer(
         make_her_reward_fn(cfg.reward),
         her_ratio=cfg.her_ratio,
         strategy="future",
