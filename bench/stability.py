@@ -1,6 +1,6 @@
 """Stability backends benchmark: towers/s, early exit vs full run, label agreement between backends.
 
-    .venv/bin/python bench/stability.py                   # 400 2D + 80 3D towers (~5 min)
+    .venv/bin/python bench/stability.py                   # 320 2D + 64 3D towers (~5 min)
     .venv/bin/python bench/stability.py --quick           # 48 2D + 16 3D towers (~1 min)
     .venv/bin/python bench/stability.py --per-group 125   # the 1000-tower early-exit set (~15 min)
 
@@ -255,13 +255,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="about 8x fewer towers")
     ap.add_argument("--per-group", type=int, default=None,
-                    help="2D towers per group (8 groups; default 50, quick 6); 3D get 2/5 of it")
+                    help="2D towers per group (8 groups; default 40, quick 6); 3D get 2/5 of it")
     ap.add_argument("--knife-only", action="store_true", help="only the knife-edge table")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    per2d = args.per_group or (6 if args.quick else 50)
+    per2d = args.per_group or (6 if args.quick else 40)
     per3d = max(1, round(0.4 * per2d))
     t0 = time.perf_counter()
     knives = knife_table()
