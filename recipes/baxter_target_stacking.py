@@ -177,6 +177,15 @@ def notes_for(extra: dict[str, Any], scale: str) -> str:
              "5 cm cell is outside Baxter's verified workspace), success = env success AND every "
              "block within tau (3 mm) of the target AND standing after 2 s of physics."]
     for n, s in extra.items():
+        if not any(s["episodes_differing_from_grid"].values()):
+            lines.append(f"{n}: the three backends judged every episode alike (no knife-edge "
+                         "structure reached): the env gaps are the policy's, not the physics'.")
+        if any(" during move " in lost for lost in s["env_successes_lost_by_robot"]):
+            lines.append(f"{n}: a block disturbed while the next block moves in beside it is a "
+                         "flush neighbour (the grid leaves 0 mm between side-by-side blocks): "
+                         "sub-mm control error lets the held block (a 2000 N fixed grasp) "
+                         "penetrate it and pybullet pushes the free block out. The env cannot "
+                         "see this: its moving block moves without physics.")
         lines.append(f"{n}: outcomes {s['outcomes']}; episodes whose outcome differs from grid: "
                      f"{s['episodes_differing_from_grid']}; env successes Baxter lost: "
                      f"{len(s['env_successes_lost_by_robot'])} ("
