@@ -38,7 +38,7 @@ def config_for(scale: str, size: int, agent: str) -> TrainConfig:
 def main(argv: Sequence[str] | None = None) -> int:
     args = recipe_parser(__doc__.splitlines()[0]).parse_args(argv)
     torch.set_num_threads(1)
-    start, rows, cells = time.perf_counter(), [], {}
+    start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
     seeds = list(range(args.seeds))
     for (size, agent), paper in PAPER.items():
         cfg = config_for(args.scale, size, agent)
@@ -49,12 +49,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         label = f"{size}x{size} {agent.upper()}"
         rows.append(Row(label, {"SR": s.success_rate, "final SR": s.final_success_rate},
                         {"SR": paper}, {"SR": s.success_rate_std}))
+        run_wall += s.wall_time_s
         cells[label] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
         print(f"{label}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} (paper {paper})")
     notes = (f"Scale {args.scale}, {len(seeds)} seeds; SR = best test epoch (as the paper), mean ± std "
-             "over seeds; final SR = last epoch. Success = goal reached by a shortest path.")
+             "over seeds; final SR = last epoch. Wall time: sum over the runs (shared 2-core machine). Success = goal reached by a shortest path.")
     write_results(NAME, rows, title="Gridworld navigation: DQN vs GDQN", out_dir=args.results,
-                  config={"scale": args.scale, "seeds": seeds}, wall_time_s=time.perf_counter() - start,
+                  config={"scale": args.scale, "seeds": seeds}, wall_time_s=max(time.perf_counter() - start, run_wall),
                   notes=notes, extra={"cells": cells})
     return 0
 

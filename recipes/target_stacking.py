@@ -66,7 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     unknown = sorted(set(variants) - set(VARIANTS)) + sorted({str(b) for b in blocks} - {"2", "3", "4"})
     if unknown:
         raise SystemExit(f"unknown variant or block count: {', '.join(unknown)}")
-    start, rows, cells = time.perf_counter(), [], {}
+    start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
+    missing: list[str] = []
     seeds = list(range(args.seeds))
     for n in blocks:
         for variant in variants:
@@ -75,21 +76,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                           label=f"{n} blocks {variant}", progress=not args.no_progress,
                           reuse_only=args.reuse_only)
             if s is None:
+                missing.append(f"{n} blocks {variant}")
                 continue
             rows.append(Row(f"{n} blocks {variant.upper()}",
                             {"SR": s.success_rate, "OR": s.overlap_ratio},
                             {"SR": paper_value(PAPER_SR, variant, n), "OR": paper_value(PAPER_OR, variant, n)},
                             {"SR": s.success_rate_std, "OR": s.overlap_ratio_std or 0.0}))
+            run_wall += s.wall_time_s
             cells[f"{n} {variant}"] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
             print(f"{n} blocks {variant}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f}, "
                   f"OR {s.overlap_ratio:.3f}")
     notes = (f"Scale {args.scale} ({STEPS[args.scale]} training steps per run), {len(seeds)} seeds; "
-             "SR/OR of the best test epoch (as the paper), mean ± std over seeds. "
+             "SR/OR of the best test epoch (as the paper), mean ± std over seeds. Wall time: sum over the runs (shared 2-core machine). "
              "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal.")
+    if missing:
+        notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
     write_results(NAME, rows, title="Target stacking: success rate (SR) and overlap ratio (OR)",
                   out_dir=args.results, config={"scale": args.scale, "seeds": seeds, "blocks": blocks,
                                                 "variants": variants},
-                  wall_time_s=time.perf_counter() - start, notes=notes, extra={"cells": cells})
+                  wall_time_s=max(time.perf_counter() - start, run_wall), notes=notes, extra={"cells": cells})
     return 0
 
 
