@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from tensordict import TensorDictBase
 
+STEP_TIMELINES = ("step", "robot_step")  # sequence timelines counted as steps
 STATE, GOAL, MOVING, REWARD, EPISODE_END = (
     "rl/state", "rl/goal", "rl/moving_block", "rl/reward", "rl/episode_end",
 )
@@ -125,15 +126,16 @@ def summarize_recording(path: str | Path) -> dict[str, Any]:
 
     if not Path(path).is_file():
         raise FileNotFoundError(f"no recording at {path}")
-    steps: set[int] = set()
+    steps: set[tuple[str, int]] = set()
     entities: set[str] = set()
     ends: list[tuple[int, str, int]] = []
     for chunk in rr.chunk.RrdReader(str(path)).stream():
         entities.add(chunk.entity_path)
         batch = chunk.to_record_batch()
         names = batch.schema.names
-        if "step" in names:
-            steps.update(int(s) for s in batch.column(names.index("step")).to_pylist())
+        for timeline in STEP_TIMELINES:  # RL test episodes, Baxter executions
+            if timeline in names:
+                steps.update((timeline, int(s)) for s in batch.column(names.index(timeline)).to_pylist())
         if chunk.entity_path.strip("/") == EPISODE_END:
             ends += _parse_ends(batch.column(names.index("TextLog:text")).to_pylist())
     return {
