@@ -37,7 +37,7 @@ class QuickstartScale:
 
 SCALES = {
     "smoke": QuickstartScale(("4B-2D-Uni",), 8, 48, 1, 2_000, 4),
-    "default": QuickstartScale(("4B-2D-Uni", "6B-2D-Uni"), 160, 64, 12, 150_000, 15),
+    "default": QuickstartScale(("4B-2D-Uni", "6B-2D-Uni"), 160, 64, 12, 400_000, 40),
 }
 
 
@@ -145,16 +145,17 @@ def stage_rl(report: Report, out: Path, scale: QuickstartScale, seed: int,
     from goalrl.quickstart_figures import episode_strip
 
     run = out / "rl-run"
-    cfg = TrainConfig(env="stacking", blocks=2, agent="gdqn", reward="distance", her=True,
+    # GDQN + overlap-ratio shaping: the best 2-block variant of recipes/target_stacking.py
+    cfg = TrainConfig(env="stacking", blocks=2, agent="gdqn", reward="overlap",
                       steps=scale.rl_steps, epochs=scale.rl_epochs, seed=seed,
                       record=str(out / "stacking.rrd"))
     res = train(cfg, run, progress=progress)
     print(f"GDQN 2-block stacking: success rate {res['success_rate']:.3f}")
     episode_strip(run, out / "episode_strip.png", seed=seed)
     report.add("Target stacking with GDQN", (
-        f"GDQN + distance-transform shaping + hindsight relabelling, {scale.rl_steps} steps "
+        f"GDQN + overlap-ratio shaping, {scale.rl_steps} steps "
         f"({res['wall_time_s']:.0f} s): best test success rate **{res['success_rate']:.3f}**, "
-        f"overlap ratio {res['overlap_ratio']:.3f} (paper, GDQN + DT, 2 blocks: SR 0.78, OR 0.88)."
+        f"overlap ratio {res['overlap_ratio']:.3f} (paper, GDQN + OR, 2 blocks: SR 0.77, OR 0.84)."
         "\n\n![learning curve](rl-run/learning_curve.png)\n\nOne greedy test episode:\n\n"
         f"![episode](episode_strip.png)\n\nReplay all test episodes: `goalrl replay {out}/stacking.rrd`"
     ))
