@@ -6,8 +6,11 @@ scene; background subtraction gives the foreground mask, the top-most horizontal
 horizontal and 5 vertical candidate placements, and the mask-trained stability classifier scores
 each candidate's mask. Ground truth: pybullet (2 s, tau). Baxter (simulated) places every
 candidate predicted stable, up to 3 attempts. Baselines: the analytic oracle (grid backend) and
-placing at the structure's centre of mass. The model is the generalization recipe's mask run of
-the same scale when it exists (else one is trained here). Writes results/single_block_stacking.json,
+placing at the structure's centre of mass. The model is a mask classifier trained here on the
+placement groups ``{3..7}B-2D-Place`` (a standing single-layer structure plus one lying or
+standing block; ``goalrl.vision.placement_towers``), generated once into
+``<data-root>/placement-<scale>-n<N>-s<seed>`` (N: smoke 4, default 400, paper 1000 per group;
+``--per-group`` overrides). Writes results/single_block_stacking.json,
 .md, one figure per scene (candidates coloured by prediction and by ground truth) and a rerun
 recording of Baxter placing (results/single_block_stacking.rrd).
 
@@ -28,13 +31,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from _stability_common import ensure_data, parse_args, recipe_config, scale_of, train_eval  # noqa: E402
+from _stability_common import parse_args, recipe_config, scale_of, train_eval  # noqa: E402
 
 from goalrl.results import Row, write_results  # noqa: E402
 from goalrl.robot_recording import record_robot  # noqa: E402
 from goalrl.vision import single_block as sb  # noqa: E402
-from goalrl.vision.evaluate import CHECKPOINT_NAME, predict_images  # noqa: E402
+from goalrl.vision.dataset import GenerateConfig, generate  # noqa: E402
+from goalrl.vision.evaluate import predict_images  # noqa: E402
+from goalrl.vision.loading import INDEX_NAME  # noqa: E402
 from goalrl.vision.placement import CONFIGURATIONS  # noqa: E402
+from goalrl.vision.placement_towers import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.vision.single_block_eval import SceneOutcome, evaluate_scene, summarize  # noqa: E402
 
 NAME = "single_block_stacking"
@@ -44,6 +50,7 @@ SHORT = {"horizontal": "H", "vertical": "V"}
 PAPER_PRED = ((66.7, 100.0), (66.7, 60.0), (88.9, 100.0), (77.8, 80.0), (100.0, 40.0), (66.7, 60.0))
 PAPER_MANI = ((80.0, 100.0), (66.7, 100.0), (66.7, 100.0), (66.7, 66.7), (100.0, 25.0), (0.0, 0.0))
 PAPER_OVERALL_PRED = 78.6
+PLACEMENT_PER_GROUP = {"smoke": 4, "default": 400, "paper": 1000}  # training scenes per group
 SMOKE_SCENES = "0"
 SMOKE_PLACEMENTS = 1
 
@@ -95,19 +102,34 @@ def _scene_list(text: str | None) -> list[int]:
 
 
 def _model_run(args: argparse.Namespace, epochs: int) -> Path:
-    """The generalization recipe's mask run of this scale, or a new one trained here."""
-    shared = args.runs_root / f"stability_generalization-{args.scale}" / "mask"
-    if (shared / CHECKPOINT_NAME).is_file():
-        return shared
-    data = ensure_data(args, scale_of(args))
+    """A mask classifier trained here on the placement groups (structure + one placed block).
+
+    The tower groups hold one block per level and never a standing block, unlike the test
+    queries; see ``goalrl.vision.placement_towers``. Finished runs are reused with ``--reuse``.
+    """
+    data = _placement_data(args)
+    if not (data / INDEX_NAME).is_file():
+        config = GenerateConfig(groups=PLACEMENT_GROUPS, per_group=_per_group(args),
+                                image_size=scale_of(args).render_size, seed=args.seed)
+        generate(data, config, workers=args.workers, progress=True)
     train_eval(args, data, "mask", NAME, None, None, epochs, masks=True)
     return args.runs_root / f"{NAME}-{args.scale}" / "mask"
 
 
+def _per_group(args: argparse.Namespace) -> int:
+    return args.per_group or PLACEMENT_PER_GROUP[args.scale]
+
+
+def _placement_data(args: argparse.Namespace) -> Path:
+    """The placement dataset: ``--data`` or ``<data-root>/placement-<scale>-n<N>-s<seed>``."""
+    return args.data or args.data_root / f"placement-{args.scale}-n{_per_group(args)}-s{args.seed}"
+
+
 def _config(args: argparse.Namespace, scale) -> dict:
-    data = args.data or (args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}")
-    return recipe_config(args, scale, data) if (Path(data) / "images").is_dir() else {
+    data = _placement_data(args)
+    base = recipe_config(args, scale, data) if (data / INDEX_NAME).is_file() else {
         "scale": args.scale, "seed": args.seed, "model": args.model}
+    return {**base, "per_group": _per_group(args), "train_per_group": _per_group(args) // 2}
 
 
 def _rows(out: SceneOutcome) -> list[Row]:

@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recipes"))
 from _stability_common import SCALES, paper_value, parse_args, scale_of  # noqa: E402
 from _stability_data import generate_dataset  # noqa: E402
 
+from goalrl.vision.placement_towers import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.vision.towers import SCENE_GROUPS  # noqa: E402
 
 RECIPES = {
@@ -55,3 +56,16 @@ def test_paper_tables_and_scale_overrides() -> None:
     args = parse_args("x", ["--scale", "paper", "--epochs", "3"])
     assert scale_of(args).per_group == 1000 and scale_of(args).epochs == 3
     assert len(SCENE_GROUPS) == 16
+
+
+def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path) -> None:
+    recipe = importlib.import_module("single_block_stacking")
+    argv = ["--scale", "smoke", "--data-root", str(tmp_path / "data"), "--runs-root",
+            str(tmp_path / "runs"), "--out-dir", str(tmp_path / "results")]
+    assert recipe.main(argv) == 0
+    payload = json.loads((tmp_path / "results" / "single_block_stacking.json").read_text())
+    assert [r["label"] for r in payload["rows"]][-1] == "all candidates"
+    assert len(payload["rows"]) == 3  # scene 1 H, scene 1 V, all candidates
+    assert sorted(payload["config"]["scenes_found"]) == sorted(PLACEMENT_GROUPS)
+    assert payload["config"]["per_group"] == 4
+    assert (tmp_path / "results" / "single_block_stacking_scene0.png").stat().st_size > 1000

@@ -28,6 +28,8 @@ MIN_SURFACE_WIDTH = 3  # px: narrower runs are ignored (jagged edges)
 N_HORIZONTAL = 9  # candidates per surface with the block lying (the paper)
 N_VERTICAL = 5  # candidates per surface with the block standing (the paper)
 CONFIGURATIONS = ("horizontal", "vertical")
+# the training camera fits the scene into 1 / FRAME_MARGIN (1.15) of the image side
+FRAME_CROP_MARGIN = 0.075
 
 Scorer = Callable[[list[Path]], Sequence[float]]  # candidate mask files -> P(stable) each
 
@@ -171,11 +173,16 @@ def rank(candidates: Sequence[Candidate], scores: Sequence[float]) -> list[tuple
 
 def score_candidates(mask: np.ndarray, candidates: Sequence[Candidate], scorer: Scorer,
                      out_dir: str | os.PathLike[str], crop: bool = True) -> list[float]:
-    """P(stable) of each candidate: its mask (square-cropped when ``crop``) written under
-    ``out_dir`` and handed to ``scorer``, e.g.
-    ``lambda paths: goalrl.vision.train.predict_images(run_dir, paths, masks=True)``."""
+    """P(stable) of each candidate: its mask written under ``out_dir`` and handed to ``scorer``, e.g.
+    ``lambda paths: goalrl.vision.train.predict_images(run_dir, paths, masks=True)``.
+
+    ``crop``: each candidate mask is cut to its own square around structure + block, with the
+    margin of the training renders' auto-framed camera, so the classifier sees every query framed
+    the way it saw its training scenes."""
     masks = [candidate_mask(mask, c) for c in candidates]
-    paths = write_masks(square_crop(masks) if crop else masks, out_dir)
+    if crop:
+        masks = [square_crop([m], margin=FRAME_CROP_MARGIN)[0] for m in masks]
+    paths = write_masks(masks, out_dir)
     scores = [float(s) for s in scorer(paths)]
     if len(scores) != len(candidates):
         raise ValueError(f"scorer returned {len(scores)} scores for {len(candidates)} masks")

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from goalrl.scene import Block, Scene
+from goalrl.vision.placement_towers import PLACEMENT_GROUPS, sample_placement
 
 BLOCK_COUNTS = (4, 6, 10, 14)
 DEPTHS = ("2D", "3D")
@@ -55,11 +56,14 @@ class GroupSpec:
 
 
 def parse_group(group: str) -> GroupSpec:
-    """Parse a group name such as ``"10B-2D-Uni"``; ValueError listing the choices otherwise."""
-    if group not in SCENE_GROUPS:
-        raise ValueError(f"unknown scene group {group!r}; choose from {', '.join(SCENE_GROUPS)}")
+    """Parse a group name such as ``"10B-2D-Uni"`` (or a placement group such as ``"5B-2D-Place"``,
+    see ``goalrl.vision.placement_towers``); ValueError listing the choices otherwise."""
+    if group not in SCENE_GROUPS and group not in PLACEMENT_GROUPS:
+        raise ValueError(
+            f"unknown scene group {group!r}; choose from {', '.join(SCENE_GROUPS + PLACEMENT_GROUPS)}"
+        )
     count, depth, sizing = group.split("-")
-    return GroupSpec(group, int(count[:-1]), depth, sizing == "Uni")
+    return GroupSpec(group, int(count[:-1]), depth, sizing != "NonUni")
 
 
 def scene_rng(seed: int, group: str, index: int) -> np.random.Generator:
@@ -75,9 +79,12 @@ def scene_rng(seed: int, group: str, index: int) -> np.random.Generator:
 def sample_tower(group: str, rng: np.random.Generator) -> Scene:
     """Build one tower of ``group`` bottom-up from ``rng``; the result passes ``Scene.validate()``.
 
-    The scene's ``meta`` holds ``{"group": group}``.
+    The scene's ``meta`` holds ``{"group": group}``. Placement groups are drawn by
+    ``placement_towers.sample_placement``.
     """
     spec = parse_group(group)
+    if group in PLACEMENT_GROUPS:
+        return sample_placement(group, rng)
     placed: list[Block] = []
     for _ in range(spec.n_blocks):
         placed.append(_drop_block(spec, placed, rng))
