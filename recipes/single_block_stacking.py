@@ -152,8 +152,12 @@ def _overall(results: list[SceneOutcome]) -> Row:
     outcomes = [o for r in results for o in r.outcomes]
     pred = 100 * float(np.mean([o.predicted == o.truth for o in outcomes]))
     oracle = 100 * float(np.mean([o.oracle == o.truth for o in outcomes]))
-    return Row("all candidates", {"prediction": round(pred, 1), "oracle": round(oracle, 1)},
-               {"prediction": PAPER_OVERALL_PRED})
+    stable = sum(o.truth for o in outcomes)
+    placing = all(r.placing for r in results)
+    mani = 100 * sum(bool(o.placed) for o in outcomes) / stable if placing and stable else None
+    ours = {"prediction": round(pred, 1), "oracle": round(oracle, 1),
+            "manipulation": None if mani is None else round(mani, 1)}
+    return Row("all candidates", ours, {"prediction": PAPER_OVERALL_PRED})
 
 
 def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:
