@@ -4,7 +4,8 @@ GDQN+DT+HER (ours), for 2 / 3 / 4 blocks; SR and OR of the best test epoch, mean
 Paper SR: DQN 0.70/0.43/0.00, GDQN 0.72/0.67/0.17, GDQN+OR 0.77/0.63/0.55, GDQN+DT 0.78/0.65/0.56;
 OR: DQN 0.70/0.43/0.03, GDQN 0.82/0.76/0.41, GDQN+OR 0.84/0.86/0.73, GDQN+DT 0.88/0.83/0.79.
 Finished runs are reused (same config -> same result), so a sweep can be resumed or extended with
-``--blocks`` / ``--variants``; the table holds every cell that has all its seeds.
+``--blocks`` / ``--variants``; the table holds every cell that has all its seeds. Paper scale
+writes results/target_stacking_paper.{json,md}, the other scales results/target_stacking.{json,md}.
 
     python recipes/target_stacking.py --scale paper --blocks 2 --variants gdqn+dt+her
 """
@@ -91,7 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
              "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal.")
     if missing:
         notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
-    write_results(NAME, rows, title="Target stacking: success rate (SR) and overlap ratio (OR)",
+    name = f"{NAME}_paper" if args.scale == "paper" else NAME  # both tables kept side by side
+    write_results(name, rows, title=f"Target stacking ({args.scale} scale): success rate (SR) and overlap ratio (OR)",
                   out_dir=args.results, config={"scale": args.scale, "seeds": seeds, "blocks": blocks,
                                                 "variants": variants},
                   wall_time_s=max(time.perf_counter() - start, run_wall), notes=notes, extra={"cells": cells})
