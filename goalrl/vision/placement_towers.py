@@ -17,20 +17,17 @@ import numpy as np
 
 from goalrl.backends.grid import analytic_stable
 from goalrl.scene import Block, Scene
+from goalrl.vision.towers import BLOCK_SIZE, PLACEMENT_GROUPS, rest_height
 
-PLACEMENT_BLOCK_COUNTS = (3, 4, 5, 6, 7)  # blocks in all: structure + the placed block
-PLACEMENT_GROUPS: tuple[str, ...] = tuple(f"{n}B-2D-Place" for n in PLACEMENT_BLOCK_COUNTS)
-LYING = (3.0, 1.0, 1.0)  # m: the towers' block, long side along x
+__all__ = ["LYING", "PLACEMENT_GROUPS", "STANDING", "sample_placement"]
+
+LYING = BLOCK_SIZE  # m: the towers' block, long side along x
 STANDING = (1.0, 1.0, 3.0)  # m: the same block upright
 STANDING_PROB = 5 / 14  # the paper's 9 horizontal + 5 vertical candidates per surface
 MAX_GROUND = 3  # blocks side by side on the ground, at most
 GROUND_GAP = (0.05, 0.6)  # m: gap between neighbouring ground blocks (bridges span them)
 DROP_MARGIN = 1.2  # m: upper blocks land within the structure's x extent widened by this
 MAX_STRUCTURE_TRIES = 200  # structures drawn before giving up on one that stands
-
-
-def is_placement_group(group: str) -> bool:
-    return group in PLACEMENT_GROUPS
 
 
 def sample_placement(group: str, rng: np.random.Generator) -> Scene:
@@ -81,9 +78,6 @@ def _placed_block(structure: list[Block], rng: np.random.Generator) -> Block:
 
 
 def _rest(x: float, size: tuple[float, float, float], below: list[Block]) -> Block:
-    """A block of ``size`` centred at ``x``, resting on the highest block under its footprint."""
-    half = size[0] / 2
-    z = max((b.top for b in below
-             if min(x + half, b.center[0] + b.size[0] / 2) - max(x - half, b.center[0] - b.size[0] / 2)
-             > 1e-9), default=0.0)
+    """A block of ``size`` centred at ``x`` (y = 0), resting on the highest block under it."""
+    z = rest_height(x, 0.0, (size[0] / 2, size[1] / 2), below)
     return Block((x, 0.0, z + size[2] / 2), size)

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from goalrl.scene import Block, Scene
-from goalrl.vision.placement_towers import PLACEMENT_GROUPS, sample_placement
 
 BLOCK_COUNTS = (4, 6, 10, 14)
 DEPTHS = ("2D", "3D")
@@ -29,6 +28,9 @@ SIZINGS = ("Uni", "NonUni")
 SCENE_GROUPS: tuple[str, ...] = tuple(
     f"{n}B-{d}-{s}" for n in BLOCK_COUNTS for d in DEPTHS for s in SIZINGS
 )
+
+# single-block stacking's training scenes: a structure + one placed block (placement_towers.py)
+PLACEMENT_GROUPS: tuple[str, ...] = tuple(f"{n}B-2D-Place" for n in (3, 4, 5, 6, 7))
 
 BLOCK_SIZE = (3.0, 1.0, 1.0)  # m: long side (x), depth (y), height (z): the paper's 1 x 1 x 3
 NONUNI_SIGMA = 0.1  # standard deviation of the NonUni scale factor (dimensionless)
@@ -84,6 +86,8 @@ def sample_tower(group: str, rng: np.random.Generator) -> Scene:
     """
     spec = parse_group(group)
     if group in PLACEMENT_GROUPS:
+        from goalrl.vision.placement_towers import sample_placement
+
         return sample_placement(group, rng)
     placed: list[Block] = []
     for _ in range(spec.n_blocks):
@@ -100,7 +104,7 @@ def _drop_block(spec: GroupSpec, placed: list[Block], rng: np.random.Generator) 
     if spec.depth == "3D":
         y = float(rng.uniform(-DEPTH_SPREAD[spec.n_blocks], DEPTH_SPREAD[spec.n_blocks]))
     half = _half_extents(size, turned)
-    z = _rest_height(x, y, half, placed)
+    z = rest_height(x, y, half, placed)
     return Block((x, y, z + size[2] / 2), size, math.pi / 2 if turned else 0.0)
 
 
@@ -126,7 +130,7 @@ def _half_extents(size: tuple[float, float, float], turned: bool) -> tuple[float
     return (size[1] / 2, size[0] / 2) if turned else (size[0] / 2, size[1] / 2)
 
 
-def _rest_height(x: float, y: float, half: tuple[float, float], placed: list[Block]) -> float:
+def rest_height(x: float, y: float, half: tuple[float, float], placed: list[Block]) -> float:
     """Height (m) where a block with footprint centre (x, y) lands: the ground or the top below."""
     z = 0.0
     for b in placed:
