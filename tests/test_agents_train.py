@@ -103,3 +103,10 @@ def test_her_on_stacking_survives_a_wrapped_buffer(tmp_path: Path) -> None:
                       test_steps=100, n_envs=16, frames_per_batch=64)
     res = train(cfg, tmp_path, progress=False)
     assert len(res["history"]) == 4 and res["overlap_ratio"] is not None
+
+
+def test_her_needs_a_grid_reward() -> None:
+    cfg = TrainConfig(env="stacking", blocks=2, reward="placement", her=True)
+    with pytest.raises(ValueError, match="reward 'placement' scores block releases"):
+        cfg.validate()
+    TrainConfig(env="stacking", blocks=2, reward="placement").validate()  # without HER it is fine

@@ -204,7 +204,7 @@ def test_errors() -> None:
     env.reset()
     with pytest.raises(ValueError, match="invalid action 3; choose one of 0=left, 1=right, 2=down"):
         _step(env, torch.tensor([0, 3]))
-    with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of sparse, overlap, distance"):
+    with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of sparse, overlap, distance, placement"):
         TargetStackingEnv(reward="dense")
     with pytest.raises(ValueError, match="unknown backend 'bullet'; choose one of grid, pybullet, pymunk"):
         TargetStackingEnv(backend="bullet")
@@ -228,3 +228,45 @@ def test_collector_auto_resets_stacking() -> None:
     fresh = batch[:, 1:][ended]  # the step after each end: a new episode
     assert (fresh["episode_steps"] == 0).all() and (fresh["blocks_placed"] == 0).all()
     assert (fresh["observation"].sum(dim=(1, 2)) == 5).all()
+
+
+def _drop_rewards(env: TargetStackingEnv) -> list[float]:
+    """Rewards of every step of one drop (the last one is the release)."""
+    placed, rewards = int(env.placed[0]), []
+    while True:
+        nxt = _step(env, DOWN)
+        rewards.append(nxt["reward"].item())
+        if nxt["done"].any() or int(env.placed[0]) > placed:
+            return rewards
+
+
+def test_placement_reward_scores_each_release() -> None:
+    # two-slabs: slab 1 at columns 1-5, slab 2 at 6-10 of a 12-column grid
+    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["two-slabs"])
+    env.reset()
+    _slide_to(env, 2)  # one column off, yet every cell is a target cell (slab 2's first)
+    assert _drop_rewards(env) == [0.0] * 6 + [1.0]
+    _slide_to(env, 7)  # the only room left: column 11 is outside the target
+    assert _drop_rewards(env)[-1] == -1.0
+    env.reset()
+    _slide_to(env, 1)
+    assert _drop_rewards(env)[-1] == 1.0
+    _slide_to(env, 6)
+    assert _drop_rewards(env)[-1] == 2.0  # in the target, and the target is complete
+
+
+def test_placement_reward_is_zero_for_a_collapse() -> None:
+    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["slab-on-post"])
+    env.reset()
+    post_col = int(env.pool_placements[0, 0, 2])
+    _slide_to(env, post_col)
+    assert _drop_rewards(env)[-1] == 1.0
+    _slide_to(env, post_col)
+    nxt_rewards = _drop_rewards(env)
+    assert env.placement.tolist() == [0] and nxt_rewards[-1] == 0.0  # the hanging slab fell
+
+
+def test_placement_reward_has_no_grid_form() -> None:
+    g = torch.zeros(1, 4, 4, dtype=torch.uint8)
+    with pytest.raises(ValueError, match="reward 'placement' scores block releases, which grids alone do not show"):
+        compute_reward("placement", g, g, g)

@@ -22,9 +22,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from goalrl.envs.rewards import check_grid_reward
+
 ENVS = ("navigation", "stacking")
 AGENTS = ("gdqn", "dqn")
-REWARDS = ("sparse", "overlap", "distance")
+REWARDS = ("sparse", "overlap", "distance", "placement")
 BACKENDS = ("grid", "pymunk", "pybullet")
 # learner steps per collector batch of 256 env steps: one per 64 (navigation) / 16 (stacking) steps
 UPDATES_PER_BATCH = {"navigation": 4, "stacking": 16}
@@ -38,7 +40,7 @@ class TrainConfig:
     size: int = 5  # gridworld side (navigation)
     blocks: int = 2  # number of blocks (stacking)
     agent: str = "gdqn"  # gdqn (state + goal) | dqn (state only)
-    reward: str = "sparse"  # sparse | overlap (OR shaping) | distance (DT shaping); stacking
+    reward: str = "sparse"  # sparse | overlap (OR) | distance (DT) | placement (ours); stacking
     her: bool = False  # hindsight relabelling ('future' strategy) through HERReplayBuffer
     her_ratio: float = 0.8  # fraction of each batch relabelled when her is on
     backend: str = "grid"  # stability backend of the stacking env
@@ -78,6 +80,8 @@ class TrainConfig:
         _choice("arch", self.arch, ("mlp", "cnn"))
         if self.env == "navigation" and self.reward != "sparse":
             raise ValueError("navigation only has the sparse reward; drop --reward")
+        if self.her:
+            check_grid_reward(self.reward)
         if self.steps is not None and self.steps < self.epochs:
             raise ValueError(f"--steps must be >= epochs ({self.epochs}), got {self.steps}")
         if self.frames_per_batch % self.n_envs:

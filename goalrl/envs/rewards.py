@@ -12,6 +12,12 @@ hindsight relabelling (a new ``desired``) can recompute them.
             integers, so d and its changes are exact in float32 and the env's incremental sums
             equal these full sums.
 
+* placement (ours): sparse + (+1 when a released block comes to rest with all its cells inside the
+            target, -1 when it comes to rest with a cell outside). It scores the release *event*,
+            which a pair of grids does not show (the released block becomes background while the
+            next one spawns), so only the stacking env computes it; ``compute_reward`` and
+            hindsight relabelling reject it. It uses the target grid alone, like the paper's two.
+
 The shaping terms are the paper's +1 / -1 / 0 rules; following reward shaping (Ng et al., 1999)
 they are added to the task reward, so success pays in every variant.
 """
@@ -116,10 +122,25 @@ REWARDS: dict[str, Callable[..., torch.Tensor]] = {
 }
 
 
+# rewards of release events, computed by the env (not functions of grids)
+EVENT_REWARDS = ("placement",)
+REWARD_NAMES = (*REWARDS, *EVENT_REWARDS)
+
+
 def check_reward_name(name: str) -> str:
     """Return ``name`` when it is a known reward; ValueError naming the choices otherwise."""
-    if name not in REWARDS:
-        raise ValueError(f"unknown reward {name!r}; choose one of {', '.join(REWARDS)}")
+    if name not in REWARD_NAMES:
+        raise ValueError(f"unknown reward {name!r}; choose one of {', '.join(REWARD_NAMES)}")
+    return name
+
+
+def check_grid_reward(name: str) -> str:
+    """Return ``name`` when ``compute_reward`` can recompute it from grids (HER); ValueError otherwise."""
+    if check_reward_name(name) in EVENT_REWARDS:
+        raise ValueError(
+            f"reward {name!r} scores block releases, which grids alone do not show, so it cannot be "
+            f"recomputed for relabelled goals; use one of {', '.join(REWARDS)}"
+        )
     return name
 
 
@@ -127,4 +148,4 @@ def compute_reward(
     name: str, achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor
 ) -> torch.Tensor:
     """The reward ``name`` ("sparse", "overlap", "distance") of a batch of transitions, float32 [...]."""
-    return REWARDS[check_reward_name(name)](achieved, next_achieved, desired)
+    return REWARDS[check_grid_reward(name)](achieved, next_achieved, desired)

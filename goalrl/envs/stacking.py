@@ -47,7 +47,7 @@ class TargetStackingEnv(GoalEnvBase):
     Args:
         n_blocks: blocks per target; a pool exists for 2, 3, 4, 5 and 6.
         backend: "grid" (analytic), "pymunk" or "pybullet", or a Backend instance.
-        reward: "sparse", "overlap" or "distance" (``goalrl.envs.rewards``).
+        reward: "sparse", "overlap", "distance" or "placement" (``goalrl.envs.rewards``).
         batch_size: ``[N]``.
         grid_size: (H, W) cells; default ``DEFAULT_GRID_SIZE`` = (8, 12), which fits every pool.
         max_steps: time limit (truncation); default ``n_blocks * (H + W)``.
@@ -126,6 +126,7 @@ class TargetStackingEnv(GoalEnvBase):
         self.overlap, self.distance = zeros(), zeros()  # the same for the current state
         self.desired = torch.zeros(n, h, w, dtype=torch.uint8)  # target grid per env
         self.size = torch.ones(n)  # target cells per env, float32
+        self.placement = torch.zeros(n, dtype=torch.int64)  # this step's release score (+1/-1/0)
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -210,6 +211,7 @@ class TargetStackingEnv(GoalEnvBase):
     def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Place released blocks that stand; bool [N] (collapse, finished, next spawn blocked)."""
         none = torch.zeros_like(release)
+        self.placement = torch.zeros(self.n_envs, dtype=torch.int64)
         idx = release.nonzero().squeeze(1)
         if not len(idx):
             return none, none, none
@@ -222,6 +224,8 @@ class TargetStackingEnv(GoalEnvBase):
         self.codes.index_copy_(0, idx[ok], codes[ok])
         self.background.scatter_add_(1, self.cells, stands.to(torch.uint8).unsqueeze(1).expand(-1, 5))
         overlap, distance = self._target_sums(self.cells, stands)
+        # placement reward: +1 for a block at rest wholly inside the target, -1 with a cell outside
+        self.placement = torch.where(overlap == BLOCK_LENGTH_CELLS, 1, -1) * stands.long()
         self.bg_overlap += overlap
         self.bg_distance += distance
         self.placed = self.placed + stands.long()
@@ -265,10 +269,13 @@ class TargetStackingEnv(GoalEnvBase):
     def _reward(self, prev_overlap: torch.Tensor, prev_distance: torch.Tensor, success: torch.Tensor) -> torch.Tensor:
         """float32 [N, 1]: ``rewards.compute_reward(name, previous, achieved, desired)``, incrementally.
 
-        Exact: overlaps count cells and Manhattan distances are integers.
+        Exact: overlaps count cells and Manhattan distances are integers. "placement" adds the score
+        of this step's release (``_release``), which no pair of grids shows.
         """
         r = success.to(torch.float32)
-        if self.reward_name == "overlap":
+        if self.reward_name == "placement":
+            r = r + self.placement.unsqueeze(1).float()
+        elif self.reward_name == "overlap":
             r = r + torch.sign(self.overlap - prev_overlap).unsqueeze(1).float()
         elif self.reward_name == "distance":
             r = r - torch.sign(self.distance - prev_distance).unsqueeze(1).float()
