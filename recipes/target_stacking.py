@@ -1,6 +1,6 @@
 """Recipe: target stacking with DQN, GDQN, GDQN+OR, GDQN+DT (the paper's table) plus GDQN+HER,
-GDQN+DT+HER and GDQN+PL (ours: the placement reward), for 2 / 3 / 4 blocks; SR and OR of the best
-test epoch, mean ± std over seeds.
+GDQN+DT+HER, GDQN+PL and DQN+PL (ours; PL: the placement reward), for 2 / 3 / 4 blocks; SR and OR
+of the best test epoch, mean ± std over seeds.
 
 Paper SR: DQN 0.70/0.43/0.00, GDQN 0.72/0.67/0.17, GDQN+OR 0.77/0.63/0.55, GDQN+DT 0.78/0.65/0.56;
 OR: DQN 0.70/0.43/0.03, GDQN 0.82/0.76/0.41, GDQN+OR 0.84/0.86/0.73, GDQN+DT 0.88/0.83/0.79.
@@ -35,6 +35,7 @@ VARIANTS = {
     "gdqn+her": ("gdqn", "sparse", True),
     "gdqn+dt+her": ("gdqn", "distance", True),
     "gdqn+pl": ("gdqn", "placement", False),
+    "dqn+pl": ("dqn", "placement", False),
 }
 PAPER_SR = {"dqn": (0.70, 0.43, 0.00), "gdqn": (0.72, 0.67, 0.17),
             "gdqn+or": (0.77, 0.63, 0.55), "gdqn+dt": (0.78, 0.65, 0.56)}

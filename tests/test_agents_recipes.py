@@ -38,12 +38,15 @@ def test_gridworld_recipe_smoke(tmp_path: Path) -> None:
 
 def test_stacking_recipe_smoke_and_reuse(tmp_path: Path) -> None:
     recipe = load("target_stacking")
-    argv = smoke(tmp_path, "--blocks", "2", "--variants", "dqn,gdqn+dt+her")
+    argv = smoke(tmp_path, "--blocks", "2", "--variants", "dqn,gdqn+dt+her,gdqn+pl")
     assert recipe.main(argv) == 0
     path = tmp_path / "results" / "target_stacking.json"
     first = json.loads(path.read_text())
-    assert [row["label"] for row in first["rows"]] == ["2 blocks DQN", "2 blocks GDQN+DT+HER"]
+    labels = [row["label"] for row in first["rows"]]
+    assert labels == ["2 blocks DQN", "2 blocks GDQN+DT+HER", "2 blocks GDQN+PL"]
     assert first["rows"][0]["paper"] == {"SR": 0.70, "OR": 0.70}
+    assert first["rows"][2]["paper"] == {"SR": None, "OR": None}  # ours: no paper number
+    assert first["extra"]["cells"]["2 gdqn+pl"]["config"]["reward"] == "placement"
     assert first["rows"][1]["ours"]["OR"] is not None
     assert recipe.main([*argv, "--reuse-only"]) == 0  # finished runs are reused, not retrained
     assert json.loads(path.read_text())["rows"] == first["rows"]
