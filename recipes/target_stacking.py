@@ -92,7 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"OR {s.overlap_ratio:.3f}")
     notes = (f"Scale {args.scale} ({STEPS[args.scale]} training steps per run), {len(seeds)} seeds; "
              "SR/OR of the best test epoch (as the paper), mean ± std over seeds. Wall time: sum over the runs (shared 2-core machine). "
-             "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal.")
+             "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal. "
+             "PL (ours): the placement reward, sparse + 1 for a block that comes to rest wholly inside "
+             "the target, - 1 for one with a cell outside.")
     if missing:
         notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
     name = f"{NAME}_paper" if args.scale == "paper" else NAME  # both tables kept side by side
