@@ -22,11 +22,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from goalrl.envs.rewards import check_grid_reward
+from goalrl.envs.rewards import REWARD_NAMES, check_grid_reward
 
 ENVS = ("navigation", "stacking")
 AGENTS = ("gdqn", "dqn")
-REWARDS = ("sparse", "overlap", "distance", "placement")
+REWARDS = REWARD_NAMES  # one list: goalrl.envs.rewards
 BACKENDS = ("grid", "pymunk", "pybullet")
 # learner steps per collector batch of 256 env steps: one per 64 (navigation) / 16 (stacking) steps
 UPDATES_PER_BATCH = {"navigation": 4, "stacking": 16}
