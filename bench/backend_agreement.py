@@ -22,6 +22,7 @@ import torch
 from tqdm import tqdm
 
 from goalrl.backends import make_backend
+from goalrl.core.io import atomic_write_text
 from goalrl.envs import TargetStackingEnv
 from goalrl.envs.blocks import (
     BLOCK_COLS,
@@ -34,7 +35,6 @@ from goalrl.envs.blocks import (
     scene_of,
 )
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, TARGET_POOLS
-from goalrl.scene import atomic_write_text
 
 RESULTS = Path(__file__).parent / "results" / "backend_agreement.json"
 BACKENDS = ("grid", "pymunk", "pybullet")

@@ -19,14 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from goalrl.backends.baxter import HZ, BaxterSim
-from goalrl.backends.baxter_stacking import (
+from goalrl.core.io import atomic_write_text
+from goalrl.robot.sim import HZ, BaxterSim
+from goalrl.robot.stacking import (
     BlockPlan,
     StackingLayout,
     execute_stacking_episode,
     path_from_moves,
 )
-from goalrl.scene import atomic_write_text
 
 RESULTS = Path(__file__).parent / "results" / "baxter.json"
 

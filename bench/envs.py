@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from goalrl.scene import atomic_write_text
+from goalrl.core.io import atomic_write_text
 
 RESULTS = Path(__file__).parent / "results" / "envs.json"
 SIZES = (1, 64, 1024, 4096, 16384)

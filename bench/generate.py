@@ -25,10 +25,10 @@ from typing import Any
 
 import torch
 
-from goalrl.scene import atomic_write_text
-from goalrl.vision.dataset import GenerateConfig, generate
-from goalrl.vision.dataset_meta import dataset_digest
-from goalrl.vision.towers import SCENE_GROUPS
+from goalrl.core.io import atomic_write_text
+from goalrl.towers.layout import dataset_digest
+from goalrl.towers.sampling import SCENE_GROUPS
+from goalrl.towers.writer import GenerateConfig, generate
 
 PAPER_SCENES = 16 * 1000  # the paper's 16 groups x 1000 scenes
 TARGET_SECONDS = 3600.0  # the paper's scale must take under an hour at 224 px

@@ -4,7 +4,7 @@
     .venv/bin/python bench/stability.py --quick           # 48 2D + 16 3D towers (~1 min)
     .venv/bin/python bench/stability.py --per-group 125   # the 1000-tower early-exit set (~15 min)
 
-Towers come from goalrl.vision.towers.sample_tower: groups {4,6,10,14}B-2D-{Uni,NonUni} for every
+Towers come from goalrl.towers.sampling.sample_tower: groups {4,6,10,14}B-2D-{Uni,NonUni} for every
 backend (pymunk simulates single-layer scenes only) and {4,6,10,14}B-3D-Uni for grid and pybullet.
 Every simulating backend runs each tower twice: the full 2 s at 1000 Hz and with early exit.
 Prints a table and writes bench/results/stability.json (peak resident memory included).
@@ -27,8 +27,9 @@ from tqdm import tqdm
 
 from goalrl.backends import make_backend
 from goalrl.backends.grid import support_margin
-from goalrl.scene import Block, Scene, atomic_write_text
-from goalrl.vision.towers import sample_tower, scene_rng
+from goalrl.core.io import atomic_write_text
+from goalrl.scene import Block, Scene
+from goalrl.towers.sampling import sample_tower, scene_rng
 
 SIZES = (4, 6, 10, 14)
 SIM_BACKENDS = ("pymunk", "pybullet")

@@ -21,8 +21,8 @@ from pathlib import Path
 import torch
 
 from goalrl.agents.config import TrainConfig
-from goalrl.agents.train import train
-from goalrl.scene import atomic_write_text
+from goalrl.agents.trainer import train
+from goalrl.core.io import atomic_write_text
 
 OUT = Path("bench/results/train.json")
 

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from goalrl import __version__
-from goalrl.scene import atomic_write_text
+from goalrl.core.io import atomic_write_text
 from goalrl.vision.models import MODELS, count_parameters, make_model
 
 OUT = Path("bench/results/vision.json")

@@ -29,18 +29,18 @@ import torch
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
-from goalrl.agents.sweep import cached_result
-from goalrl.agents.train import train
+from goalrl.agents.trainer import train
+from goalrl.core.results import Row, write_results
 from goalrl.envs import TargetStackingEnv
-from goalrl.results import Row, write_results
-from goalrl.robot_episode import (
+from goalrl.experiments.runs import cached_result
+from goalrl.robot.episode import (
     Policy,
     RobotEpisode,
     first_disturbance,
     first_outcomes,
     run_robot_episode,
 )
-from goalrl.robot_recording import read_robot_recording, record_robot
+from goalrl.robot.recording import read_robot_recording, record_robot
 
 NAME = "baxter_target_stacking"
 BACKENDS = ("grid", "pymunk", "pybullet")

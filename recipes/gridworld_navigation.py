@@ -18,8 +18,8 @@ from pathlib import Path
 import torch
 
 from goalrl.agents.config import TrainConfig
-from goalrl.agents.sweep import recipe_parser, run_seeds
-from goalrl.results import Row, write_results
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.runs import recipe_parser, run_seeds
 
 NAME = "gridworld_navigation"
 PAPER = {(5, "dqn"): 0.67, (5, "gdqn"): 0.97, (7, "dqn"): 0.67, (7, "gdqn"): 0.95}

@@ -8,7 +8,7 @@ each candidate's mask. Ground truth: pybullet (2 s, tau). Baxter (simulated) pla
 candidate predicted stable, up to 3 attempts. Baselines: the analytic oracle (grid backend) and
 placing at the structure's centre of mass. The model is a mask classifier trained here on the
 placement groups ``{3..7}B-2D-Place`` (a standing single-layer structure plus one lying or
-standing block; ``goalrl.vision.placement_towers``), generated once into
+standing block; ``goalrl.towers.placement_groups``), generated once into
 ``<data-root>/placement-<scale>-n<N>-s<seed>`` (N: smoke 4, default 400, paper 1000 per group;
 ``--per-group`` overrides). Writes results/single_block_stacking.json,
 .md, one figure per scene (candidates coloured by prediction and by ground truth) and a rerun
@@ -31,17 +31,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from _stability_common import parse_args, recipe_config, scale_of, train_eval  # noqa: E402
 
-from goalrl.results import Row, write_results  # noqa: E402
-from goalrl.robot_recording import record_robot  # noqa: E402
-from goalrl.vision import single_block as sb  # noqa: E402
-from goalrl.vision.dataset import GenerateConfig, generate  # noqa: E402
-from goalrl.vision.evaluate import predict_images  # noqa: E402
-from goalrl.vision.loading import INDEX_NAME  # noqa: E402
-from goalrl.vision.placement import CONFIGURATIONS  # noqa: E402
-from goalrl.vision.placement_towers import PLACEMENT_GROUPS  # noqa: E402
-from goalrl.vision.single_block_eval import SceneOutcome, evaluate_scene, summarize  # noqa: E402
+from goalrl.core.results import Row, write_results  # noqa: E402
+from goalrl.experiments.stability import parse_args, recipe_config, scale_of, train_eval  # noqa: E402
+from goalrl.placement import scenes as sb  # noqa: E402
+from goalrl.placement.candidates import CONFIGURATIONS  # noqa: E402
+from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, summarize  # noqa: E402
+from goalrl.robot.recording import record_robot  # noqa: E402
+from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
+from goalrl.towers.writer import GenerateConfig, generate  # noqa: E402
+from goalrl.vision.data import INDEX_NAME  # noqa: E402
+from goalrl.vision.predict import predict_images  # noqa: E402
 
 NAME = "single_block_stacking"
 SHORT = {"horizontal": "H", "vertical": "V"}
@@ -105,7 +105,7 @@ def _model_run(args: argparse.Namespace, epochs: int) -> Path:
     """A mask classifier trained here on the placement groups (structure + one placed block).
 
     The tower groups hold one block per level and never a standing block, unlike the test
-    queries; see ``goalrl.vision.placement_towers``. Finished runs are reused with ``--reuse``.
+    queries; see ``goalrl.towers.placement_groups``. Finished runs are reused with ``--reuse``.
     """
     data = _placement_data(args)
     if not (data / INDEX_NAME).is_file():

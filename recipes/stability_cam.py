@@ -18,12 +18,18 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _stability_common import ensure_data, parse_args, recipe_config, scale_of, train_eval
 
-from goalrl.results import Row, write_results
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.stability import (
+    ensure_data,
+    parse_args,
+    recipe_config,
+    scale_of,
+    train_eval,
+)
 from goalrl.vision.cam import save_cam_figure
 from goalrl.vision.cam_flow import CamFlowResult, analyze
-from goalrl.vision.evaluate import CHECKPOINT_NAME, load_model
+from goalrl.vision.predict import CHECKPOINT_NAME, load_model
 
 NAME = "stability_cam"
 LABELS = {

@@ -12,7 +12,8 @@ from __future__ import annotations
 import sys
 import time
 
-from _stability_common import (
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.stability import (
     COMPLEX,
     PAPER_CROSS,
     SIMPLE,
@@ -24,9 +25,7 @@ from _stability_common import (
     scale_of,
     train_many,
 )
-
-from goalrl.results import Row, write_results
-from goalrl.vision.evaluate import evaluate_run
+from goalrl.vision.predict import evaluate_run
 
 NAME = "stability_cross_group"
 DIRECTIONS = {"simple -> complex": (SIMPLE, COMPLEX), "complex -> simple": (COMPLEX, SIMPLE)}

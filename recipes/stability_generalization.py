@@ -15,7 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from _stability_common import (
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.stability import (
     PAPER_GENERAL,
     Spec,
     ensure_data,
@@ -26,9 +27,7 @@ from _stability_common import (
     scale_of,
     train_many,
 )
-
-from goalrl.results import Row, write_results
-from goalrl.vision.towers import SCENE_GROUPS
+from goalrl.towers.sampling import SCENE_GROUPS
 
 NAME = "stability_generalization"
 

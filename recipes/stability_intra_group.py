@@ -12,7 +12,8 @@ from __future__ import annotations
 import sys
 import time
 
-from _stability_common import (
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.stability import (
     BLOCKS,
     PAPER_INTRA,
     Spec,
@@ -24,8 +25,6 @@ from _stability_common import (
     scale_of,
     train_many,
 )
-
-from goalrl.results import Row, write_results
 
 NAME = "stability_intra_group"
 GROUPS = [f"{n}B-{variant}" for variant in PAPER_INTRA for n in BLOCKS]

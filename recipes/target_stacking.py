@@ -22,8 +22,8 @@ from pathlib import Path
 import torch
 
 from goalrl.agents.config import TrainConfig
-from goalrl.agents.sweep import recipe_parser, run_seeds
-from goalrl.results import Row, write_results
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.runs import recipe_parser, run_seeds
 
 NAME = "target_stacking"
 # variant -> (agent, reward, her)

@@ -2,24 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
-
-RECIPES = Path(__file__).resolve().parents[1] / "recipes"
-
-
-def load(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, RECIPES / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def smoke(tmp_path: Path, *extra: str) -> list[str]:
@@ -27,8 +13,8 @@ def smoke(tmp_path: Path, *extra: str) -> list[str]:
             "--results", str(tmp_path / "results"), "--no-progress", *extra]
 
 
-def test_gridworld_recipe_smoke(tmp_path: Path) -> None:
-    assert load("gridworld_navigation").main(smoke(tmp_path)) == 0
+def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
+    assert load_recipe("gridworld_navigation").main(smoke(tmp_path)) == 0
     res = json.loads((tmp_path / "results" / "gridworld_navigation.json").read_text())
     labels = [row["label"] for row in res["rows"]]
     assert labels == ["5x5 DQN", "5x5 GDQN", "7x7 DQN", "7x7 GDQN"]
@@ -36,8 +22,8 @@ def test_gridworld_recipe_smoke(tmp_path: Path) -> None:
     assert "| 5x5 GDQN |" in (tmp_path / "results" / "gridworld_navigation.md").read_text()
 
 
-def test_stacking_recipe_smoke_and_reuse(tmp_path: Path) -> None:
-    recipe = load("target_stacking")
+def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
+    recipe = load_recipe("target_stacking")
     argv = smoke(tmp_path, "--blocks", "2", "--variants", "dqn,gdqn+dt+her,gdqn+pl")
     assert recipe.main(argv) == 0
     path = tmp_path / "results" / "target_stacking.json"
@@ -52,6 +38,6 @@ def test_stacking_recipe_smoke_and_reuse(tmp_path: Path) -> None:
     assert json.loads(path.read_text())["rows"] == first["rows"]
 
 
-def test_stacking_recipe_rejects_unknown_variant(tmp_path: Path) -> None:
+def test_stacking_recipe_rejects_unknown_variant(tmp_path: Path, load_recipe) -> None:
     with pytest.raises(SystemExit, match="unknown variant or block count: ppo"):
-        load("target_stacking").main(smoke(tmp_path, "--variants", "ppo"))
+        load_recipe("target_stacking").main(smoke(tmp_path, "--variants", "ppo"))

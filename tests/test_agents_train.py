@@ -11,9 +11,9 @@ from tensordict import TensorDict
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
-from goalrl.agents.train import train
+from goalrl.agents.trainer import train
 from goalrl.cli import main
-from goalrl.recording import summarize_recording
+from goalrl.core.recording import summarize_recording
 
 TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4", "--no-progress"]
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from goalrl.backends.baxter import RIGHT_ARM, BaxterSim
-from goalrl.backends.baxter_stacking import (
+from goalrl.robot.recording import read_robot_recording, record_robot
+from goalrl.robot.sim import RIGHT_ARM, BaxterSim
+from goalrl.robot.stacking import (
     BlockPlan,
     StackingLayout,
     execute_stacking_episode,
@@ -16,7 +17,6 @@ from goalrl.backends.baxter_stacking import (
     plan_from_env,
     plan_from_masks,
 )
-from goalrl.robot_recording import read_robot_recording, record_robot
 
 IK_TOLERANCE = 0.002  # m: controlled end-effector error after a move (measured ~0.5 mm)
 KINEMATIC_TOLERANCE = 1e-4  # m: IK solution error before control (measured ~0.01 mm)

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from goalrl.vision.placement import (
+from goalrl.placement.candidates import (
     N_HORIZONTAL,
     N_VERTICAL,
     Surface,

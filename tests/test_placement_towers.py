@@ -7,8 +7,8 @@ import pytest
 
 from goalrl.backends.grid import analytic_stable
 from goalrl.scene import Scene
-from goalrl.vision import towers
-from goalrl.vision.placement_towers import LYING, PLACEMENT_GROUPS, STANDING
+from goalrl.towers import sampling as towers
+from goalrl.towers.placement_groups import LYING, PLACEMENT_GROUPS, STANDING
 
 
 def _scenes(group: str, n: int = 40) -> list[Scene]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from goalrl.cli import main
-from goalrl.report import Report, table, to_html
+from goalrl.experiments.report import Report, table, to_html
 
 
 @pytest.fixture(scope="module")

@@ -44,11 +44,11 @@ def test_readme_lists_every_recipe() -> None:
 
 
 def test_readme_results_section_is_current(tmp_path: Path) -> None:
-    from goalrl.results import update_readme
+    from goalrl.core.results import update_readme
 
     copy = tmp_path / "README.md"
     copy.write_text(TEXT)
-    assert not update_readme(copy, README.parent / "results"), "run: python -m goalrl.results"
+    assert not update_readme(copy, README.parent / "results"), "run: python -m goalrl.core.results"
 
 
 @pytest.mark.parametrize("index", range(len(blocks("python"))))

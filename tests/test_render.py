@@ -10,14 +10,14 @@ from PIL import Image
 
 from goalrl.backends import make_backend
 from goalrl.scene import Block, Scene
-from goalrl.vision.render import (
+from goalrl.towers.render import (
     MAX_IMAGE_SIZE,
     Renderer,
     check_image_size,
     encode_png,
     wood_texture,
 )
-from goalrl.vision.towers import sample_tower, scene_rng
+from goalrl.towers.sampling import sample_tower, scene_rng
 
 SIZE = (3.0, 1.0, 1.0)
 OVERHANG = Scene((Block((0, 0, 0.5), SIZE), Block((1.9, 0, 1.5), SIZE)))  # top block past the edge

@@ -7,7 +7,14 @@ from pathlib import Path
 
 import pytest
 
-from goalrl.results import README_BEGIN, README_END, Row, markdown, update_readme, write_results
+from goalrl.core.results import (
+    README_BEGIN,
+    README_END,
+    Row,
+    markdown,
+    update_readme,
+    write_results,
+)
 
 
 def test_markdown_puts_paper_beside_ours() -> None:

@@ -1,4 +1,4 @@
-"""Policy episodes -> Baxter plans -> execution under full physics -> recording (goalrl.robot_episode)."""
+"""Policy episodes -> Baxter plans -> execution under full physics -> recording (goalrl.robot.episode)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from goalrl.backends.baxter import RIGHT_ARM
 from goalrl.envs import TargetStackingEnv
 from goalrl.envs.stacking import DOWN
-from goalrl.robot_episode import (
+from goalrl.robot.episode import (
     OUTCOMES,
     RobotEpisode,
     first_disturbance,
@@ -22,7 +21,8 @@ from goalrl.robot_episode import (
     rollout_policy,
     run_robot_episode,
 )
-from goalrl.robot_recording import read_robot_recording
+from goalrl.robot.recording import read_robot_recording
+from goalrl.robot.sim import RIGHT_ARM
 
 RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "baxter_target_stacking.py"
 SEED = 3  # tower-2, first block spawned one column left of the target

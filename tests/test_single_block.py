@@ -7,8 +7,8 @@ import pytest
 
 from goalrl.backends import make_backend
 from goalrl.backends.pybullet_render import TinyRendererClient
-from goalrl.vision import single_block as sb
-from goalrl.vision.placement import foreground_mask, make_candidates, top_surface
+from goalrl.placement import scenes as sb
+from goalrl.placement.candidates import foreground_mask, make_candidates, top_surface
 
 REACH_X = 0.2  # m: |x| Baxter's right arm covers in the work plane (see docs/robot.md)
 
@@ -75,7 +75,7 @@ def test_same_seed_same_pixels():
 
 @pytest.mark.slow
 def test_baxter_places_a_stable_candidate_and_fails_an_unstable_one(scene0):
-    from goalrl.backends.baxter_place import LANDING_TOLERANCE, place_block
+    from goalrl.robot.place import LANDING_TOLERANCE, place_block
 
     surface = top_surface(foreground_mask(scene0.image, scene0.background))
     cands = make_candidates(surface, sb.block_pixels(scene0.camera, surface))
@@ -91,7 +91,7 @@ def test_baxter_places_a_stable_candidate_and_fails_an_unstable_one(scene0):
 
 
 def test_evaluate_scene_prediction_only(scene0, tmp_path):
-    from goalrl.vision.single_block_eval import evaluate_scene, summarize
+    from goalrl.placement.evaluation import evaluate_scene, summarize
 
     result = evaluate_scene(scene0, lambda paths: [1.0] * len(paths), tmp_path)
     summary = summarize(result)
@@ -104,7 +104,7 @@ def test_evaluate_scene_prediction_only(scene0, tmp_path):
 
 @pytest.mark.slow
 def test_evaluate_scene_end_to_end_with_baxter(scene0, tmp_path):
-    from goalrl.vision.single_block_eval import evaluate_scene, summarize
+    from goalrl.placement.evaluation import evaluate_scene, summarize
 
     def first_only(paths):  # predicts only the left-most horizontal candidate stable
         return [1.0] + [0.0] * (len(paths) - 1)

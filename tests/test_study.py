@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from goalrl.vision.study import Catalog, Study, StudyInputError, subject_sample
-from goalrl.vision.study_store import RatingStore
+from goalrl.study.catalog import Catalog, Study, StudyInputError, subject_sample
+from goalrl.study.store import RatingStore
 
 GROUPS = ("4B-2D-Uni", "4B-3D-NonUni", "14B-3D-Uni")
 

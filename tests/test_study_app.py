@@ -10,9 +10,9 @@ import pytest
 from fastapi.testclient import TestClient
 from test_study import make_study
 
-from goalrl.vision.study import Study
-from goalrl.vision.study_app import create_app
-from goalrl.vision.study_store import RatingStore
+from goalrl.study.app import create_app
+from goalrl.study.catalog import Study
+from goalrl.study.store import RatingStore
 
 
 @pytest.fixture

@@ -10,8 +10,8 @@ import pytest
 from test_study import make_study
 
 from goalrl.cli import main
-from goalrl.vision.study import Study
-from goalrl.vision.study_report import PAPER, human_score
+from goalrl.study.catalog import Study
+from goalrl.study.report import PAPER, human_score
 
 
 def rate_all(study: Study, subject: str, rating_for: dict[bool, int]) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from goalrl.scene import Scene
-from goalrl.vision.towers import (
+from goalrl.towers.sampling import (
     BLOCK_SIZE,
     NONUNI_DELTA,
     SCENE_GROUPS,

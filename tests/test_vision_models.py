@@ -7,9 +7,9 @@ import torch
 import torch.nn.functional as F
 
 from goalrl.vision.cam import class_activation_maps, normalize_maps
+from goalrl.vision.config import TrainConfig
 from goalrl.vision.models import MODELS, NUM_CLASSES, UNSTABLE, make_model
 from goalrl.vision.train import augment
-from goalrl.vision.train_config import TrainConfig
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))

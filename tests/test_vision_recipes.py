@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recipes"))
-from _stability_common import SCALES, paper_value, parse_args, scale_of  # noqa: E402
-from _stability_data import generate_dataset  # noqa: E402
-
-from goalrl.vision.placement_towers import PLACEMENT_GROUPS  # noqa: E402
-from goalrl.vision.towers import SCENE_GROUPS  # noqa: E402
+from goalrl.experiments.stability import SCALES, paper_value, parse_args, scale_of  # noqa: E402
+from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
+from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
+from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
 
 RECIPES = {
     "stability_intra_group": 12,
@@ -35,8 +31,8 @@ def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.mark.parametrize("name", list(RECIPES))
-def test_recipe_smoke(name: str, roots: dict[str, Path]) -> None:
-    recipe = importlib.import_module(name)
+def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe) -> None:
+    recipe = load_recipe(name)
     argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs-root",
             str(roots["runs"]), "--out-dir", str(roots["out"])]
     assert recipe.main(argv) == 0
@@ -58,8 +54,8 @@ def test_paper_tables_and_scale_overrides() -> None:
     assert len(SCENE_GROUPS) == 16
 
 
-def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path) -> None:
-    recipe = importlib.import_module("single_block_stacking")
+def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path, load_recipe) -> None:
+    recipe = load_recipe("single_block_stacking")
     argv = ["--scale", "smoke", "--data-root", str(tmp_path / "data"), "--runs-root",
             str(tmp_path / "runs"), "--out-dir", str(tmp_path / "results")]
     assert recipe.main(argv) == 0

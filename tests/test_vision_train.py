@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recipes"))
-from _stability_data import generate_dataset  # noqa: E402
-
 from goalrl.cli import main as goalrl_main  # noqa: E402
-from goalrl.vision.evaluate import EVAL_NAME, load_model, predict_images  # noqa: E402
-from goalrl.vision.loading import image_path, read_index  # noqa: E402
+from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
+from goalrl.vision.data import image_path, read_index  # noqa: E402
+from goalrl.vision.predict import EVAL_NAME, load_model, predict_images  # noqa: E402
 from goalrl.vision.train import TrainConfig, fit  # noqa: E402
 
 EVAL_KEYS = {

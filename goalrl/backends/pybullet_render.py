@@ -2,7 +2,7 @@
 
 The scene's bodies are built with ``goalrl.backends.pybullet3d.load_scene`` so the picture shows
 exactly what the stability check simulates. Everything engine-free (camera placement, textures,
-PNG files) lives in ``goalrl.vision.render``.
+PNG files) lives in ``goalrl.towers.render``.
 """
 
 from __future__ import annotations

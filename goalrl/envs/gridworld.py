@@ -13,7 +13,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Composite
 
-from goalrl.envs.base import GoalEnvBase, count_spec, flag_spec, grid_spec
+from goalrl.envs.goal_env import GoalEnvBase, count_spec, flag_spec, grid_spec
 
 # (row, column) offsets of the actions, indexed by action value.
 MOVES = torch.tensor([[0, -1], [0, 1], [-1, 0], [1, 0]], dtype=torch.int64)

@@ -25,7 +25,7 @@ import torch
 from gymnasium import spaces
 from tensordict import TensorDict
 
-from goalrl.envs.base import GRID_KEYS, GoalEnvBase
+from goalrl.envs.goal_env import GRID_KEYS, GoalEnvBase
 from goalrl.envs.gridworld import GridNavigationEnv
 from goalrl.envs.rewards import compute_reward
 from goalrl.envs.stacking import TargetStackingEnv

@@ -23,9 +23,9 @@ from torchrl.data import Composite, Unbounded
 
 from goalrl.backends import Backend
 from goalrl.envs import rewards
-from goalrl.envs.base import GoalEnvBase, count_spec, flag_spec, grid_spec
 from goalrl.envs.blocks import BLOCK_COLS, BLOCK_LENGTH_CELLS, BLOCK_ROWS
-from goalrl.envs.render import render_grid
+from goalrl.envs.drawing import render_grid
+from goalrl.envs.goal_env import GoalEnvBase, count_spec, flag_spec, grid_spec
 from goalrl.envs.stability import CacheStats, StabilityCache
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target, select_targets, target_pool
 

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from goalrl.vision.loading import TensorSplit
+from goalrl.vision.data import TensorSplit
 from goalrl.vision.models import UNSTABLE, GAPClassifier
 
 

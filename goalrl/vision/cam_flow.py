@@ -24,9 +24,9 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from goalrl.vision.cam import class_activation_maps
-from goalrl.vision.evaluate import LoadedModel, predict_proba
+from goalrl.vision.data import image_path, load_image, read_index, select_rows
 from goalrl.vision.flow import agreement, centre_prior, flow_magnitude, summarize
-from goalrl.vision.loading import image_path, load_image, read_index, select_rows
+from goalrl.vision.predict import LoadedModel, predict_proba
 
 MASK_BLUR_SIGMA = 0.03  # Gaussian blur of the mask prior, as a fraction of the image side
 

@@ -2,7 +2,7 @@
 
 ``fit(TrainConfig(...))`` writes to RUN (``config.out``): ``model.pt`` (state dict, config, seed,
 goalrl version, history), ``config.json``, ``history.json``, ``learning_curve.png`` and
-``eval.json`` (test accuracy per group, see ``goalrl.vision.evaluate``). The reported model is the
+``eval.json`` (test accuracy per group, see ``goalrl.vision.predict``). The reported model is the
 one after the last epoch: the test split never selects a checkpoint.
 
 Augmentation keeps the physics intact: a horizontal flip (gravity is symmetric about the vertical
@@ -25,8 +25,11 @@ from torch import Tensor
 from tqdm import tqdm
 
 from goalrl import __version__
-from goalrl.scene import atomic_write_bytes, atomic_write_text
-from goalrl.vision.evaluate import (
+from goalrl.core.io import atomic_write_bytes, atomic_write_text
+from goalrl.vision.config import TrainConfig
+from goalrl.vision.data import TensorSplit, load_split
+from goalrl.vision.models import GAPClassifier, count_parameters, make_model
+from goalrl.vision.predict import (
     CHECKPOINT_NAME,
     accuracy_report,
     evaluate_run,
@@ -34,11 +37,8 @@ from goalrl.vision.evaluate import (
     predict_images,
     predict_proba,
 )
-from goalrl.vision.loading import TensorSplit, load_split
-from goalrl.vision.models import GAPClassifier, count_parameters, make_model
-from goalrl.vision.train_config import TrainConfig
 
-# load_model / predict_images live in goalrl.vision.evaluate; re-exported for callers of this module.
+# load_model / predict_images live in goalrl.vision.predict; re-exported for callers of this module.
 __all__ = [
     "TrainConfig", "augment", "fit", "load_model", "predict_images", "save_run", "train_epoch",
 ]

@@ -1,0 +1,130 @@
+"""`goalrl study serve` (the rating web page) and `goalrl study report` (human vs model table)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from goalrl.study.catalog import PER_GROUP
+
+if TYPE_CHECKING:
+    from goalrl.study.catalog import Catalog
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="human rating study: serve the page, report the results")
+    study_sub = p.add_subparsers(dest="study_command", metavar="ACTION", required=True)
+    serve = study_sub.add_parser("serve", help="serve the rating page and record ratings")
+    serve.add_argument("--data", required=True, type=Path, help="dataset folder (test split)")
+    serve.add_argument("--db", required=True, type=Path, help="SQLite file for the ratings")
+    serve.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
+    serve.add_argument("--host", default="127.0.0.1", help="address (default: 127.0.0.1)")
+    serve.add_argument("--per-group", type=int, default=PER_GROUP,
+                       help=f"images per scene group and subject (default: {PER_GROUP})")
+    serve.add_argument("--seed", type=int, default=0, help="study seed for the samples")
+    serve.set_defaults(func=run_serve)
+    report = study_sub.add_parser("report", help="human accuracy per group beside the model's")
+    report.add_argument("--db", required=True, type=Path, help="SQLite file of the study")
+    report.add_argument("--data", required=True, type=Path, help="dataset folder of the study")
+    model = report.add_mutually_exclusive_group()
+    model.add_argument("--run", type=Path, help="trained model run (goalrl vision train --out)")
+    model.add_argument("--predictions", type=Path, help="JSON file: image id -> P(stable)")
+    report.add_argument("--out", type=Path, default=Path("study-report"),
+                        help="output folder (default: study-report)")
+    report.set_defaults(func=run_report)
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    """Serve the study until interrupted."""
+    import uvicorn
+
+    from goalrl.study.app import create_app
+    from goalrl.study.catalog import Catalog, Study
+    from goalrl.study.store import RatingStore
+
+    if not 0 < args.port < 65536:
+        raise ValueError(f"--port must be 1-65535, got {args.port}")
+    if args.per_group < 1:
+        raise ValueError(f"--per-group must be at least 1, got {args.per_group}")
+    catalog = Catalog.load(args.data)
+    study = Study(catalog, RatingStore(args.db), per_group=args.per_group, seed=args.seed)
+    print(f"goalrl study: {len(catalog.images)} test images in {len(catalog.groups())} groups; "
+          f"ratings -> {args.db}")
+    print(f"goalrl study: open http://{args.host}:{args.port}/ (Ctrl+C to stop)")
+    uvicorn.run(create_app(study), host=args.host, port=args.port, log_level="warning")
+    return 0
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """Score the stored ratings and write the report files."""
+    from goalrl.study.catalog import Catalog
+    from goalrl.study.report import open_store, score_groups, write_report
+
+    catalog = Catalog.load(args.data)
+    ratings = open_store(args.db).ratings()
+    if not ratings:
+        raise ValueError(f"{args.db} has no ratings yet")
+    unknown = sorted({r.image_id for r in ratings} - set(catalog.images))
+    if unknown:
+        raise ValueError(f"{len(unknown)} rated images are not in the test split of {args.data}, "
+                         f"e.g. {unknown[0]!r}: is this the study's dataset?")
+    rated = sorted({r.image_id for r in ratings})
+    p_stable, source = model_predictions(args, catalog, rated)
+    results = score_groups(ratings, catalog, p_stable)
+    config = {"db": str(args.db), "data": str(args.data), "model": source}
+    paths = write_report(results, args.out, subjects=len({r.subject for r in ratings}),
+                         model_source=source, config=config, p_stable=p_stable)
+    print(paths["md"].read_text(), end="")
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+def model_predictions(args: argparse.Namespace, catalog: Catalog, ids: list[str]
+                      ) -> tuple[dict[str, float] | None, str]:
+    """P(stable) for ``ids`` from ``--predictions`` or ``--run``; (None, 'none') without either."""
+    if args.predictions is not None:
+        return load_predictions(args.predictions, ids), f"predictions file {args.predictions}"
+    if args.run is None:
+        return None, "none (pass --run or --predictions)"
+    if not Path(args.run).is_dir():
+        raise FileNotFoundError(f"model run folder not found: {args.run}")
+    # Looked up at run time: the model's API lives in vision.train, written alongside this.
+    train = importlib.import_module("goalrl.vision.train")
+    if not hasattr(train, "predict_images") or not hasattr(train, "load_model"):
+        raise ValueError("--run needs goalrl.vision.train.predict_images and load_model, missing "
+                         "in this goalrl; pass --predictions FILE.json instead")
+    masks = bool(train.load_model(Path(args.run)).masks)
+    paths = [catalog.images[i].mask_path if masks else catalog.images[i].path for i in ids]
+    missing = [p for p in paths if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"the model in {args.run} needs foreground masks; "
+                                f"{len(missing)} are missing, e.g. {missing[0]}")
+    probs = train.predict_images(Path(args.run), paths, masks=masks)
+    kind = "foreground masks" if masks else "RGB images"
+    return {i: float(p) for i, p in zip(ids, probs, strict=True)}, f"run {args.run} ({kind})"
+
+
+def load_predictions(path: Path, ids: list[str]) -> dict[str, float]:
+    """Read ``{image id: P(stable)}``; every id in ``ids`` must be there with a value in [0, 1]."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"predictions file not found: {path}")
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object {{image id: P(stable)}}")
+    missing = [i for i in ids if i not in data]
+    if missing:
+        raise ValueError(f"{path}: no prediction for {len(missing)} rated images, "
+                         f"e.g. {missing[0]!r}")
+    out: dict[str, float] = {}
+    for i in ids:
+        p = data[i]
+        if isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 <= p <= 1.0:
+            raise ValueError(f"{path}: P(stable) of {i!r} must be a number in [0, 1], got {p!r}")
+        out[i] = float(p)
+    return out

@@ -1,0 +1,229 @@
+"""Shared parts of the stability recipes: scales, the cached dataset, train + evaluate, paper numbers.
+
+All stability recipes of one scale share one dataset with all 16 scene groups,
+``<data-root>/stability-<scale>`` (generated once through ``goalrl data generate``, then reused), so
+the intra-group, cross-group, generalization and CAM recipes see the same fixed 50/50 split, as in
+the paper. Runs go to ``<runs-root>/<recipe>-<scale>/<run name>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from goalrl.towers.sampling import SCENE_GROUPS
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How big a recipe run is.
+
+    per_group: scenes per scene group (half train, half test); render_size: rendered image side
+    (px); image_size: network input side (px); epochs: training epochs per model;
+    intra_epochs: epochs for the small single-group runs of the intra-group recipe.
+    """
+
+    per_group: int
+    render_size: int
+    image_size: int
+    epochs: int
+    intra_epochs: int
+
+
+SCALES = {
+    "smoke": Scale(per_group=4, render_size=32, image_size=32, epochs=1, intra_epochs=1),
+    "default": Scale(per_group=300, render_size=128, image_size=64, epochs=12, intra_epochs=20),
+    "paper": Scale(per_group=1000, render_size=128, image_size=64, epochs=15, intra_epochs=30),
+}
+
+BLOCKS = (4, 6, 10, 14)
+SIMPLE = [g for g in SCENE_GROUPS if g.split("B-")[0] in ("4", "6")]
+COMPLEX = [g for g in SCENE_GROUPS if g.split("B-")[0] in ("10", "14")]
+
+# Paper, "Prediction Performance" (accuracy %, VGG fine-tuned on 800 px renders).
+PAPER_INTRA = {
+    "2D-Uni": (93.0, 88.8, 76.4, 71.2),
+    "3D-Uni": (99.2, 91.6, 68.4, 57.0),
+    "2D-NonUni": (93.2, 88.0, 69.8, 74.8),
+}
+PAPER_CROSS = {"simple -> complex": 69.9, "complex -> simple": 86.9}
+PAPER_GENERAL = {
+    "2D-Uni": (93.2, 89.0, 83.4, 82.4),
+    "3D-Uni": (99.0, 94.8, 76.0, 67.2),
+    "2D-NonUni": (95.4, 87.8, 77.2, 78.4),
+    "3D-NonUni": (99.8, 93.0, 74.8, 66.2),
+}
+
+
+def paper_value(table: dict[str, tuple[float, ...]], group: str) -> float | None:
+    """The paper's number for ``group`` (e.g. "10B-2D-Uni") in a by-variant table, or None."""
+    n, variant = group.split("B-", 1)
+    if variant not in table:
+        return None
+    return table[variant][BLOCKS.index(int(n))]
+
+
+def parse_args(description: str, argv: list[str] | None = None) -> argparse.Namespace:
+    """The options every stability recipe takes."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--scale", choices=sorted(SCALES), default="default")
+    p.add_argument("--seed", type=int, default=0, help="dataset and training seed")
+    p.add_argument("--model", choices=["vgg", "resnet"], default="vgg")
+    p.add_argument("--workers", type=int, default=1, help="dataset generation processes")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads per model")
+    p.add_argument("--jobs", type=int, default=1, help="models trained at once (processes)")
+    p.add_argument("--reuse", action="store_true", help="evaluate finished runs of equal config")
+    p.add_argument("--data-root", type=Path, default=Path("data"))
+    p.add_argument("--data", type=Path, default=None, help="use this dataset folder as it is")
+    p.add_argument("--runs-root", type=Path, default=Path("runs"))
+    p.add_argument("--out-dir", type=Path, default=Path("results"))
+    p.add_argument("--per-group", type=int, default=None, help="override the scale's scenes/group")
+    p.add_argument("--epochs", type=int, default=None, help="override the scale's epochs")
+    return p.parse_args(argv)
+
+
+def scale_of(args: argparse.Namespace) -> Scale:
+    """The chosen scale with command-line overrides applied."""
+    s = SCALES[args.scale]
+    return Scale(
+        per_group=args.per_group or s.per_group,
+        render_size=s.render_size,
+        image_size=s.image_size,
+        epochs=args.epochs or s.epochs,
+        intra_epochs=args.epochs or s.intra_epochs,
+    )
+
+
+def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
+    """Generate (or reuse) the shared 16-group dataset of this scale; return its folder.
+
+    ``--data DIR`` skips generation and uses DIR as it is (e.g. a partly generated folder whose
+    index was rebuilt); the recipes report the per-group counts they actually found.
+    """
+    from goalrl.experiments.stability_data import generate_dataset
+    from goalrl.vision.data import INDEX_NAME
+
+    if args.data is not None:
+        return args.data
+    out = args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}"
+    index = out / INDEX_NAME
+    if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
+        return out
+    generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers)
+    return out
+
+
+def _count_lines(path: Path) -> int:
+    with path.open() as fh:
+        return sum(1 for line in fh if line.strip())
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One model a recipe trains: run name, groups (None = all), epochs, input kind, data cap."""
+
+    run_name: str
+    train_groups: list[str] | None
+    test_groups: list[str] | None
+    epochs: int
+    masks: bool = False
+    train_per_group: int | None = None
+
+
+def train_many(
+    args: argparse.Namespace, data: Path, recipe: str, specs: list[Spec]
+) -> list[dict[str, Any]]:
+    """Train every spec (``--jobs`` processes at once) and return their test evaluations, in order.
+
+    Each report is ``eval.json`` plus ``train_time_s`` and ``history``. With ``--reuse`` a run
+    folder whose config.json equals the new config is evaluated as it is instead of retrained.
+    """
+    cfgs = [_config(args, data, recipe, spec) for spec in specs]
+    jobs = min(getattr(args, "jobs", 1), len(cfgs))
+    if jobs <= 1:
+        return [_fit_timed(cfg, getattr(args, "reuse", False)) for cfg in cfgs]
+    from multiprocessing import get_context
+
+    with get_context("spawn").Pool(jobs) as pool:
+        return pool.starmap(_fit_timed, [(cfg, args.reuse) for cfg in cfgs], chunksize=1)
+
+
+def train_eval(
+    args: argparse.Namespace,
+    data: Path,
+    run_name: str,
+    recipe: str,
+    train_groups: list[str] | None,
+    test_groups: list[str] | None,
+    epochs: int,
+    masks: bool = False,
+    train_per_group: int | None = None,
+) -> dict[str, Any]:
+    """Train one model in this process (run ``<runs-root>/<recipe>-<scale>/<run_name>``)."""
+    spec = Spec(run_name, train_groups, test_groups, epochs, masks, train_per_group)
+    return _fit_timed(_config(args, data, recipe, spec), getattr(args, "reuse", False))
+
+
+def _config(args: argparse.Namespace, data: Path, recipe: str, spec: Spec) -> Any:
+    from goalrl.vision.config import TrainConfig
+
+    return TrainConfig(
+        data=str(data), out=str(args.runs_root / f"{recipe}-{args.scale}" / spec.run_name),
+        model=args.model, train_groups=spec.train_groups, test_groups=spec.test_groups,
+        train_per_group=spec.train_per_group, epochs=spec.epochs,
+        image_size=scale_of(args).image_size, masks=spec.masks, seed=args.seed,
+        threads=args.threads, eval_every=max(1, spec.epochs // 6),
+        progress=getattr(args, "jobs", 1) <= 1,
+        extra={"recipe": recipe, "scale": args.scale},
+    )
+
+
+def _fit_timed(cfg: Any, reuse: bool) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    from goalrl.vision.predict import evaluate_run
+    from goalrl.vision.train import fit
+
+    run = Path(cfg.out)
+    start = time.perf_counter()
+    if reuse and (run / "config.json").is_file() and _same(run, asdict(cfg)):
+        report = evaluate_run(run, cfg.data, cfg.test_groups, progress=False)
+    else:
+        report = fit(cfg)
+    report["train_time_s"] = round(time.perf_counter() - start, 1)
+    report["history"] = json.loads((run / "history.json").read_text())
+    return report
+
+
+def _same(run: Path, config: dict[str, Any]) -> bool:
+    old = json.loads((run / "config.json").read_text())
+    ignore = {"progress"}
+    return {k: v for k, v in old.items() if k not in ignore} == {
+        k: v for k, v in config.items() if k not in ignore
+    }
+
+
+def percent(x: float) -> float:
+    """A fraction as a percentage rounded to 0.1."""
+    return round(100.0 * x, 1)
+
+
+def recipe_config(args: argparse.Namespace, scale: Scale, data: Path) -> dict[str, Any]:
+    """The provenance block stored with a recipe's results (with the scenes actually found)."""
+    from goalrl.vision.data import read_index
+
+    found: dict[str, dict[str, int]] = {}
+    for row in read_index(data):
+        split_counts = found.setdefault(row["group"], {"train": 0, "test": 0})
+        split_counts[row["split"]] += 1
+    return {
+        "scenes_found": found,
+        "scale": args.scale, "seed": args.seed, "model": args.model, "data": str(data),
+        "per_group": scale.per_group, "train_per_group": scale.per_group // 2,
+        "render_size": scale.render_size, "image_size": scale.image_size,
+        "epochs": scale.epochs, "intra_epochs": scale.intra_epochs, "threads": args.threads,
+    }

@@ -1,0 +1,202 @@
+"""Baxter executes a target-stacking episode: grasp each spawned block, follow the agent's moves, release.
+
+Grid (the target-stacking state): a vertical plane of ``columns`` x ``rows`` square cells of side
+``cell`` m standing on the table in the work plane y = 0 in front of the robot, centred on x = 0.
+A cell is ``(col, row)``: col 0 is the left-most column (smallest x), row 0 the lowest row (on
+the table). A block lies (5 cells wide, 1 high) or stands (1 wide, 5 high); its cell is the
+lower-left cell it covers. pybullet blocks are l:w:h = 5:2:1 in cells (depth 2 cells along y).
+
+``execute_stacking_episode`` spawns each block in the gripper at the first cell of its path, moves
+it cell by cell along the path by IK, lowers it until it touches the table or the structure,
+releases it, and finally simulates ``check_seconds`` of full physics with the arm parked above.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from goalrl.backends._monitor import default_tau
+from goalrl.robot.primitives import (
+    CHECK_SECONDS,
+    StepLog,
+    carry_block,
+    check_by_physics,
+    log_step,
+)
+from goalrl.robot.sim import BaxterSim
+from goalrl.scene import Block, Scene
+
+CELL = 0.03  # m: one grid cell = one block height
+COLUMNS = 15  # cells across (x); 0.45 m at CELL, all within the right arm's reach
+ROWS = 10  # cells up (z); 0.30 m at CELL
+BLOCK_CELLS = {"lying": (5, 1), "standing": (1, 5)}  # (width, height) in cells
+BLOCK_DEPTH_CELLS = 2  # l:w:h = 5:2:1
+ORIENTATIONS = ("lying", "standing")  # indexed by the env's orientation code
+MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}
+CLEARANCE = 0.02  # m: travel height above the grid's top when approaching a spawn cell
+PARK_HEIGHT = 0.1  # m: where the arm waits above the grid during the final check
+
+@dataclass(frozen=True)
+class StackingLayout:
+    """Geometry of the target-stacking grid in the world frame (m)."""
+
+    cell: float = CELL
+    columns: int = COLUMNS
+    rows: int = ROWS
+
+    @property
+    def origin_x(self) -> float:
+        """World x (m) of the grid's left edge."""
+        return -self.columns * self.cell / 2
+
+    def block(self, orientation: str, cell: tuple[int, int]) -> Block:
+        """The pybullet block of ``orientation`` whose lower-left cell is ``cell``."""
+        w, h = _cells(orientation)
+        col, row = cell
+        center = (self.origin_x + (col + w / 2) * self.cell, 0.0, (row + h / 2) * self.cell)
+        return Block(center=center, size=(w * self.cell, BLOCK_DEPTH_CELLS * self.cell, h * self.cell))
+
+    def check(self, orientation: str, cell: tuple[int, int]) -> None:
+        """Raise ValueError when the block at ``cell`` leaves the grid."""
+        w, h = _cells(orientation)
+        col, row = cell
+        if col < 0 or row < 0 or col + w > self.columns or row + h > self.rows:
+            raise ValueError(f"{orientation} block at cell {cell} leaves the "
+                             f"{self.columns} x {self.rows} grid")
+
+
+@dataclass(frozen=True)
+class BlockPlan:
+    """One block of an episode: its orientation and the cells it visits (spawn first, rest last)."""
+
+    orientation: str
+    path: tuple[tuple[int, int], ...]
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome of an executed episode.
+
+    intended: the target built exactly (Scene of the plans' last cells). placed: each block's
+    centre (N, 3) m at the moment it was released; final: after ``check_seconds`` of physics.
+    errors: |final - intended| per block (m); settle: |final - placed| per block (m).
+    built: every error <= tau; stable: every settle displacement <= tau (the paper's label).
+    """
+
+    intended: Scene
+    placed: np.ndarray
+    final: np.ndarray
+    errors: np.ndarray
+    settle: np.ndarray
+    tau: float
+    built: bool
+    stable: bool
+    logs: list[StepLog] = field(default_factory=list)
+
+
+def path_from_moves(start: tuple[int, int], moves: Sequence[str]) -> tuple[tuple[int, int], ...]:
+    """Cells visited from ``start`` by the moves ("left", "right", "down"), start included."""
+    cells = [start]
+    for m in moves:
+        if m not in MOVES:
+            raise ValueError(f"unknown move {m!r}; choose one of {sorted(MOVES)}")
+        dc, dr = MOVES[m]
+        cells.append((cells[-1][0] + dc, cells[-1][1] + dr))
+    return tuple(cells)
+
+
+def layout_for_grid(grid_size: tuple[int, int], cell: float = CELL) -> StackingLayout:
+    """The layout of an env grid of ``grid_size`` = (H, W) cells (goalrl.envs convention)."""
+    h, w = grid_size
+    return StackingLayout(cell=cell, columns=w, rows=h)
+
+
+def plan_from_env(orient: int, path: Sequence[tuple[int, int]],
+                  grid_size: tuple[int, int]) -> BlockPlan:
+    """A BlockPlan from the env's moving-block positions: ``orient`` 0 lying / 1 standing and the
+    block's top-left ``(row, col)`` per step with row 0 at the top (goalrl.envs.blocks)."""
+    orientation = ORIENTATIONS[orient]
+    height = BLOCK_CELLS[orientation][1]
+    return BlockPlan(orientation, tuple((col, grid_size[0] - row - height) for row, col in path))
+
+
+def plan_from_masks(masks: Sequence[np.ndarray]) -> BlockPlan:
+    """A BlockPlan from the moving block's cells at each step: bool [H, W] grids, row 0 at the
+    top (e.g. ``observation > 0`` minus the placed structure, one grid per env step)."""
+    path, orient = [], None
+    for k, m in enumerate(masks):
+        rows, cols = np.nonzero(m)
+        if rows.size != BLOCK_CELLS["lying"][0]:
+            raise ValueError(f"step {k}: the moving block covers {rows.size} cells, expected 5")
+        o = 0 if np.ptp(rows) == 0 else 1
+        if orient is not None and o != orient:
+            raise ValueError(f"step {k}: the moving block changed orientation")
+        orient = o
+        path.append((int(rows.min()), int(cols.min())))
+    if orient is None:
+        raise ValueError("no steps given")
+    return plan_from_env(orient, path, masks[0].shape)
+
+
+def execute_stacking_episode(
+    sim: BaxterSim,
+    plans: Sequence[BlockPlan],
+    layout: StackingLayout | None = None,
+    frame_every: int | None = None,
+    check_seconds: float = CHECK_SECONDS,
+) -> EpisodeResult:
+    """Build ``plans`` with Baxter in ``sim`` (a fresh BaxterSim), then check them by physics.
+
+    ``frame_every``: grab a camera frame every that many steps (None: none).
+    """
+    layout = layout or StackingLayout()
+    _validate(plans, layout)
+    intended = Scene(tuple(layout.block(pl.orientation, pl.path[-1]) for pl in plans))
+    logs: list[StepLog] = []
+    placed = np.array([_place_one(sim, plan, layout, k, logs, frame_every)
+                       for k, plan in enumerate(plans)])
+    final = check_by_physics(sim, layout.rows * layout.cell + PARK_HEIGHT, check_seconds)
+    log_step(sim, logs, "checked", len(plans) - 1, None, frame_every is not None)
+    tau = default_tau(intended)
+    errors = np.linalg.norm(final - intended.centers, axis=1)
+    settle = np.linalg.norm(final - placed, axis=1)
+    return EpisodeResult(intended, placed, final, errors, settle, tau,
+                         bool(errors.max() <= tau), bool(settle.max() <= tau), logs)
+
+
+def _place_one(sim: BaxterSim, plan: BlockPlan, layout: StackingLayout, k: int,
+               logs: list[StepLog], frame_every: int | None) -> np.ndarray:
+    """Spawn, carry and release block ``k``; return its centre (3,) m at the release."""
+    blocks = [layout.block(plan.orientation, c) for c in plan.path]
+
+    def log(event: str, i: int) -> None:
+        log_step(sim, logs, event, k, plan.path[i], _due(frame_every, len(logs)))
+
+    travel = layout.rows * layout.cell + CLEARANCE
+    return carry_block(sim, blocks[0].size, [np.array(b.center) for b in blocks], travel, log)
+
+
+def _due(every: int | None, n: int) -> bool:
+    return every is not None and n % every == 0
+
+
+def _cells(orientation: str) -> tuple[int, int]:
+    if orientation not in BLOCK_CELLS:
+        raise ValueError(f"unknown orientation {orientation!r}; choose 'lying' or 'standing'")
+    return BLOCK_CELLS[orientation]
+
+
+def _validate(plans: Sequence[BlockPlan], layout: StackingLayout) -> None:
+    if not plans:
+        raise ValueError("an episode needs at least one block plan")
+    for i, plan in enumerate(plans):
+        if not plan.path:
+            raise ValueError(f"block {i}: empty path")
+        for a, b in zip(plan.path, plan.path[1:], strict=False):
+            if (b[0] - a[0], b[1] - a[1]) not in MOVES.values():
+                raise ValueError(f"block {i}: {a} -> {b} is not a left, right or down move")
+        for c in plan.path:
+            layout.check(plan.orientation, c)

@@ -1,0 +1,1 @@
+"""goalrl.towers."""

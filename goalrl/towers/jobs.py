@@ -1,0 +1,173 @@
+"""The per-scene job of dataset generation: sample -> simulate -> render -> encode, in one worker.
+
+``generate_scene(config, group, index)`` is a pure function of its arguments (every scene owns the
+generator ``towers.scene_rng(seed, group, index)``), so the process pool and Ray run the very same
+function and any worker may build any scene in any order. It returns PNG bytes and the scene's
+metadata row; the driver writes the files. Each worker process keeps one backend and one renderer.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from goalrl.backends.base import Backend, StabilityResult
+from goalrl.scene import Scene
+from goalrl.towers import sampling as towers
+
+MAX_ATTEMPTS = 500  # towers sampled at most per balanced scene before giving up
+SIMULATED_SECONDS = 2.0  # s: the paper's simulation time
+SIMULATION_HZ = 1000  # Hz: the paper's simulation rate
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """Everything that decides a dataset's bytes (workers and executor do not).
+
+    groups:       scene groups, in order (see ``towers.SCENE_GROUPS``).
+    per_group:    scenes per group.
+    image_size:   side of the square images, px.
+    backend:      physics backend that labels the towers ("pybullet" | "pymunk").
+    seed:         the dataset seed; scene ``i`` of group ``g`` uses ``scene_rng(seed, g, i)``.
+    natural_rate: False: balanced groups (even index stable, odd unstable, by rejection);
+                  True: the first tower sampled, whatever its label.
+    """
+
+    groups: tuple[str, ...]
+    per_group: int
+    image_size: int = 224
+    backend: str = "pybullet"
+    seed: int = 0
+    natural_rate: bool = False
+    seconds: float = SIMULATED_SECONDS
+    hz: int = SIMULATION_HZ
+    max_attempts: int = MAX_ATTEMPTS
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["groups"] = list(self.groups)
+        return d
+
+
+@dataclass
+class SceneOutput:
+    """A finished scene: its metadata ``row``, PNG bytes, and seconds spent per stage."""
+
+    row: dict[str, Any]
+    image_png: bytes
+    mask_png: bytes
+    after_png: bytes
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def scene_id(group: str, index: int) -> str:
+    """File stem of scene ``index`` of ``group``, e.g. ``10B-2D-Uni-00042``."""
+    return f"{group}-{index:05d}"
+
+
+def designated_label(config: GenerateConfig, index: int) -> bool | None:
+    """The label scene ``index`` must have in a balanced dataset (even: stable); None if natural."""
+    return None if config.natural_rate else index % 2 == 0
+
+
+_WORKER: dict[str, Any] = {}  # per-process cache: one backend and one renderer
+
+
+def _tools(config: GenerateConfig) -> tuple[Backend, Any]:
+    key = (config.backend, config.image_size)
+    if _WORKER.get("key") != key:
+        from goalrl.backends import make_backend
+        from goalrl.towers.render import Renderer
+
+        for old in ("backend", "renderer"):
+            if old in _WORKER:
+                _WORKER[old].close()
+        _WORKER.update(key=key, backend=make_backend(config.backend), renderer=Renderer(config.image_size))
+    return _WORKER["backend"], _WORKER["renderer"]
+
+
+def sample_labelled(
+    config: GenerateConfig, group: str, index: int, backend: Backend,
+    clock: dict[str, float] | None = None,
+) -> tuple[Scene, StabilityResult, int, int]:
+    """Sample towers from the scene's own generator until one has the designated label.
+
+    Returns (scene, result, attempts, stable attempts); RuntimeError after ``max_attempts``.
+    ``clock`` (if given) accumulates seconds under "sample" and "simulate".
+    """
+    clock = {} if clock is None else clock
+    rng = towers.scene_rng(config.seed, group, index)
+    want = designated_label(config, index)
+    stable_seen = 0
+    for attempt in range(1, config.max_attempts + 1):
+        t0 = time.perf_counter()
+        scene = towers.sample_tower(group, rng)
+        t1 = time.perf_counter()
+        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz)
+        clock["sample"] = clock.get("sample", 0.0) + t1 - t0
+        clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
+        stable_seen += int(result.stable)
+        if want is None or result.stable == want:
+            t2 = time.perf_counter()
+            result = _run_to_the_end(backend, scene, config, result)
+            clock["simulate"] += time.perf_counter() - t2
+            if want is None or result.stable == want:
+                return scene, result, attempt, stable_seen
+    label = "stable" if want else "unstable"
+    raise RuntimeError(
+        f"no {label} tower for {scene_id(group, index)} in {config.max_attempts} attempts"
+    )
+
+
+def _run_to_the_end(
+    backend: Backend, scene: Scene, config: GenerateConfig, result: StabilityResult
+) -> StabilityResult:
+    """The full-run result when the backend stopped early because a block moved.
+
+    The after-simulation frame must show the tower at t = T, not the moment a block passed tau.
+    (Early "at_rest" stops already show the final state: nothing moves any more.)
+    """
+    if result.stop_reason != "moved":
+        return result
+    return backend.check_stability(scene, seconds=config.seconds, hz=config.hz, early_exit=False)
+
+
+def generate_scene(config: GenerateConfig, group: str, index: int, split: str) -> SceneOutput:
+    """Build, label and render scene ``index`` of ``group``; ``split`` is recorded in its row."""
+    from goalrl.towers.render import encode_png
+
+    backend, renderer = _tools(config)
+    timings: dict[str, float] = {}
+    scene, result, attempts, stable_seen = sample_labelled(config, group, index, backend, timings)
+    t1 = time.perf_counter()
+    poses = (result.extra["final_centers"], result.extra["final_quaternions"])
+    frames = renderer.render(scene, poses)
+    t2 = time.perf_counter()
+    image, mask, after = (encode_png(frames.rgb), encode_png(frames.mask), encode_png(frames.after))
+    t3 = time.perf_counter()
+    row = _row(config, group, index, split, scene, result, attempts, stable_seen)
+    timings.update(render=t2 - t1, encode=t3 - t2)
+    return SceneOutput(row, image, mask, after, timings)
+
+
+def _row(
+    config: GenerateConfig, group: str, index: int, split: str, scene: Scene,
+    result: StabilityResult, attempts: int, stable_seen: int,
+) -> dict[str, Any]:
+    sid = scene_id(group, index)
+    return {
+        "file_name": f"{sid}.png",
+        "id": sid,
+        "group": group,
+        "index": index,
+        "split": split,
+        "seed": config.seed,
+        "blocks": [b.to_dict() for b in scene.blocks],
+        "stable": bool(result.stable),
+        "max_displacement": float(result.max_displacement),
+        "tau": float(result.tau),
+        "stop_reason": result.stop_reason,
+        "attempts": attempts,
+        "stable_attempts": stable_seen,
+    }

@@ -1,0 +1,143 @@
+"""Evaluate a trained stability classifier; load it back; predict P(stable) for image files.
+
+A run folder RUN holds ``model.pt`` (state dict, the full ``TrainConfig``, seed, goalrl version,
+history) written by ``goalrl.vision.train``. ``eval.json`` (written by ``evaluate_run``) holds
+``accuracy`` and ``accuracy_per_group`` (group -> accuracy on its test split) plus counts and the
+majority-class baseline per group, so an accuracy can be read against what guessing would give.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from goalrl import __version__
+from goalrl.core.io import atomic_write_text
+from goalrl.vision.data import TensorSplit, load_image, load_split
+from goalrl.vision.models import STABLE, GAPClassifier, make_model
+
+CHECKPOINT_NAME = "model.pt"
+EVAL_NAME = "eval.json"
+
+
+@dataclass
+class LoadedModel:
+    """A trained model in eval mode plus what is needed to feed it like in training.
+
+    config: the ``TrainConfig`` as a dict (``image_size``, ``masks``, ``model``, ``seed``, ...).
+    """
+
+    model: GAPClassifier
+    config: dict[str, Any]
+    checkpoint: dict[str, Any]
+
+    @property
+    def image_size(self) -> int:
+        return int(self.config["image_size"])
+
+    @property
+    def masks(self) -> bool:
+        return bool(self.config["masks"])
+
+
+def load_model(run_dir: Path | str) -> LoadedModel:
+    """Load ``RUN/model.pt`` (CPU, eval mode). FileNotFoundError if the run has no checkpoint."""
+    path = Path(run_dir) / CHECKPOINT_NAME
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    config = ckpt["config"]
+    model = make_model(config["model"], in_channels=1 if config["masks"] else 3)
+    model.load_state_dict(ckpt["state_dict"])
+    model.eval()
+    return LoadedModel(model=model, config=config, checkpoint=ckpt)
+
+
+@torch.no_grad()
+def predict_proba(model: GAPClassifier, images: Tensor, batch_size: int = 256) -> np.ndarray:
+    """P(stable), float64 ``[N]``, for uint8 images ``[N, C, H, W]`` (model put in eval mode)."""
+    model.eval()
+    out = []
+    for start in range(0, images.shape[0], batch_size):
+        batch = images[start : start + batch_size].float() / 255.0
+        out.append(torch.softmax(model(batch), dim=1)[:, STABLE].double())
+    return torch.cat(out).numpy() if out else np.zeros(0)
+
+
+def predict_images(
+    run_dir: Path | str, image_paths: Sequence[Path | str], masks: bool | None = None
+) -> np.ndarray:
+    """P(stable), float64 ``[len(image_paths)]``, for image files, preprocessed as in training.
+
+    ``masks``: whether the files are foreground masks; None takes the run's setting. A value that
+    contradicts the run (e.g. RGB files for a mask-trained model) is a ValueError.
+    """
+    loaded = load_model(run_dir)
+    if masks is not None and masks != loaded.masks:
+        trained = "foreground masks" if loaded.masks else "RGB images"
+        raise ValueError(f"model in {run_dir} was trained on {trained}; got masks={masks}")
+    arrays = [load_image(p, loaded.image_size, loaded.masks) for p in image_paths]
+    if not arrays:
+        return np.zeros(0)
+    return predict_proba(loaded.model, torch.from_numpy(np.stack(arrays)))
+
+
+def accuracy_report(probs: np.ndarray, split: TensorSplit) -> dict[str, Any]:
+    """``accuracy``, ``accuracy_per_group``, counts, stable fraction and majority baseline."""
+    labels = split.labels.numpy()
+    correct = (probs >= 0.5).astype(np.int64) == labels
+    groups = np.asarray(split.groups)
+    per_group: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    stable_frac: dict[str, float] = {}
+    for group in dict.fromkeys(split.groups):
+        sel = groups == group
+        per_group[group] = float(correct[sel].mean())
+        counts[group] = int(sel.sum())
+        stable_frac[group] = float(labels[sel].mean())
+    return {
+        "accuracy": float(correct.mean()),
+        "accuracy_per_group": per_group,
+        "n": int(labels.size),
+        "n_per_group": counts,
+        "stable_fraction_per_group": stable_frac,
+        "majority_baseline_per_group": {g: max(f, 1 - f) for g, f in stable_frac.items()},
+    }
+
+
+def evaluate_run(
+    run_dir: Path | str,
+    data_dir: Path | str,
+    groups: Sequence[str] | None = None,
+    record: Path | str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate RUN on the test split of ``groups`` (None = the run's test groups) of DIR.
+
+    Writes and returns ``RUN/eval.json``. ``record``: also log every test image, its CAM of the
+    unstable class and P(stable) to a rerun recording at that path.
+    """
+    loaded = load_model(run_dir)
+    if groups is None:
+        groups = loaded.config.get("test_groups")
+    split = load_split(data_dir, "test", groups, loaded.image_size, loaded.masks, progress)
+    probs = predict_proba(loaded.model, split.images)
+    report = accuracy_report(probs, split)
+    report.update(
+        {"data": str(data_dir), "run": str(run_dir), "goalrl_version": __version__,
+         "model": loaded.config["model"], "masks": loaded.masks, "image_size": loaded.image_size}
+    )
+    if record is not None:
+        from goalrl.vision.cam import record_predictions
+
+        record_predictions(Path(record), loaded.model, split, probs)
+        report["record"] = str(record)
+    atomic_write_text(Path(run_dir) / EVAL_NAME, json.dumps(report, indent=2, sort_keys=True))
+    return report
