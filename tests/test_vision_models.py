@@ -26,7 +26,7 @@ def test_output_and_feature_shapes(name: str, channels: int) -> None:
 
 
 def test_unknown_model_and_channels_are_errors() -> None:
-    with pytest.raises(ValueError, match=r"unknown model 'alexnet'; choose from \['resnet', 'vgg'\]"):
+    with pytest.raises(ValueError, match=r"unknown model 'alexnet'; choose one of resnet, vgg"):
         make_model("alexnet")
     with pytest.raises(ValueError, match="in_channels must be 1 \\(mask\\) or 3 \\(RGB\\), got 2"):
         make_model("vgg", in_channels=2)
@@ -98,5 +98,5 @@ def test_train_config_rejects_unknown_keys_and_bad_values() -> None:
         TrainConfig.from_dict({"data": "d", "out": "o", "epoch": 3})
     with pytest.raises(ValueError, match="epochs must be >= 1, got 0"):
         TrainConfig(data="d", out="o", epochs=0).validate()
-    with pytest.raises(ValueError, match=r"unknown model 'lenet'; choose from \['resnet', 'vgg'\]"):
+    with pytest.raises(ValueError, match=r"unknown model 'lenet'; choose one of resnet, vgg"):
         TrainConfig(data="d", out="o", model="lenet").validate()

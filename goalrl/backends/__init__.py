@@ -1,6 +1,7 @@
 """Physics backends: the only package that imports pymunk or pybullet."""
 
 from goalrl.backends.base import (
+    BACKENDS,
     Backend,
     StabilityResult,
     available_backends,
@@ -8,4 +9,4 @@ from goalrl.backends.base import (
     register_backend,
 )
 
-__all__ = ["Backend", "StabilityResult", "available_backends", "make_backend", "register_backend"]
+__all__ = ["BACKENDS", "Backend", "StabilityResult", "available_backends", "make_backend", "register_backend"]

@@ -8,6 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from goalrl.core.registry import Registry
 from goalrl.scene import Scene
 
 DEFAULT_SECONDS = 2.0  # s: the paper's simulated time
@@ -55,36 +56,24 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
-_REGISTRY: dict[str, Callable[..., Backend]] = {}
+# Built-ins are imported on first use, so listing names (``goalrl --help``) loads no engine.
+BACKENDS: Registry[Callable[..., Backend]] = Registry("backend", {
+    "grid": "goalrl.backends.grid:GridBackend",
+    "pymunk": "goalrl.backends.pymunk2d:PymunkBackend",
+    "pybullet": "goalrl.backends.pybullet3d:PyBulletBackend",
+})
 
 
 def register_backend(name: str) -> Callable[[Callable[..., Backend]], Callable[..., Backend]]:
-    """Class decorator: make a backend available to ``make_backend(name)``."""
-
-    def deco(factory: Callable[..., Backend]) -> Callable[..., Backend]:
-        _REGISTRY[name] = factory
-        return factory
-
-    return deco
+    """Class decorator: make a backend available to ``make_backend(name)`` and ``--backend name``."""
+    return BACKENDS.register(name)
 
 
 def available_backends() -> list[str]:
     """Names accepted by ``make_backend``."""
-    _load_builtin()
-    return sorted(_REGISTRY)
+    return BACKENDS.names()
 
 
 def make_backend(name: str, **options: Any) -> Backend:
     """Create a backend by name ("grid", "pymunk", "pybullet"); options go to its constructor."""
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown backend {name!r}; choose one of {', '.join(sorted(_REGISTRY))}")
-    return _REGISTRY[name](**options)
-
-
-def _load_builtin() -> None:
-    # Imported lazily so that `import goalrl` does not pull in pybullet or pymunk.
-    import importlib
-
-    for mod in ("grid", "pymunk2d", "pybullet3d"):
-        importlib.import_module(f"goalrl.backends.{mod}")
+    return BACKENDS.get(name)(**options)

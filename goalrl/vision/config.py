@@ -67,7 +67,6 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.image_size < 16:
             raise ValueError(f"image_size must be >= 16 px, got {self.image_size}")
-        from goalrl.vision.models import MODELS
+        from goalrl.vision.registry import MODELS
 
-        if self.model not in MODELS:
-            raise ValueError(f"unknown model {self.model!r}; choose from {sorted(MODELS)}")
+        MODELS.check(self.model)

@@ -12,10 +12,12 @@ Trained from scratch: no pretrained weights exist on this machine.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
+
+from goalrl.vision.registry import MODELS
 
 UNSTABLE = 0
 STABLE = 1
@@ -130,16 +132,12 @@ class ResNetNet(GAPClassifier):
         self.classifier = nn.Linear(cin, NUM_CLASSES)
 
 
-MODELS: dict[str, Callable[..., GAPClassifier]] = {"vgg": VGGNet, "resnet": ResNetNet}
-
-
 def make_model(name: str, in_channels: int = 3) -> GAPClassifier:
     """Build model ``name`` ("vgg" | "resnet") for ``in_channels`` input channels (3 RGB, 1 mask)."""
-    if name not in MODELS:
-        raise ValueError(f"unknown model {name!r}; choose from {sorted(MODELS)}")
+    factory = MODELS.get(name)
     if in_channels not in (1, 3):
         raise ValueError(f"in_channels must be 1 (mask) or 3 (RGB), got {in_channels}")
-    return MODELS[name](in_channels=in_channels)
+    return factory(in_channels=in_channels)
 
 
 def count_parameters(model: nn.Module) -> int:
