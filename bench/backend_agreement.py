@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from goalrl.backends import make_backend
 from goalrl.core.io import atomic_write_text
+from goalrl.core.threads import set_threads
 from goalrl.envs import TargetStackingEnv
 from goalrl.envs.blocks import (
     BLOCK_COLS,
@@ -183,7 +184,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    set_threads(1)
     grid_size = DEFAULT_GRID_SIZE
     start = time.perf_counter()
     played = random_structures(args.random, args.seed)

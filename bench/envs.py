@@ -28,6 +28,7 @@ import torch
 from tqdm import tqdm
 
 from goalrl.core.io import atomic_write_text
+from goalrl.core.threads import set_threads
 
 RESULTS = Path(__file__).parent / "results" / "envs.json"
 SIZES = (1, 64, 1024, 4096, 16384)
@@ -168,7 +169,7 @@ def main() -> None:
     parser.add_argument("--backends", default="grid,pymunk,pybullet", help="for the N=64 cache rows")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    set_threads(1)
     seconds = 0.3 if args.quick else args.seconds
     sizes = (1, 64) if args.quick else SIZES
     rows = throughput_rows(sizes, (1,) if args.quick else ADAPTER_SIZES, seconds)

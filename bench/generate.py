@@ -23,9 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from goalrl.core.io import atomic_write_text
+from goalrl.core.threads import set_threads
 from goalrl.towers.layout import dataset_digest
 from goalrl.towers.sampling import SCENE_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate
@@ -83,7 +82,7 @@ def main() -> None:
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray cases")
     parser.add_argument("--out", default="bench/results/generate.json")
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    set_threads(1)
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     executors = [("local", 1), ("local", 2)] + ([] if args.no_ray else [("ray", 2)])
     cases = []

@@ -22,12 +22,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from goalrl.backends import make_backend
 from goalrl.backends.grid import support_margin
 from goalrl.core.io import atomic_write_text
+from goalrl.core.tables import markdown_table
+from goalrl.core.threads import set_threads
 from goalrl.scene import Block, Scene
 from goalrl.towers.sampling import sample_tower, scene_rng
 
@@ -225,25 +226,26 @@ def knife_table() -> list[dict[str, object]]:
 def print_knife(rows: list[dict[str, object]]) -> None:
     names = ("grid", *SIM_BACKENDS)
     print("\n## knife edges (full run: stable / max displacement m; early-exit label)\n")
-    print("| case | expected | " + " | ".join(names) + " |")
-    print("|---|---|" + "---|" * len(names))
+    lines = []
     for r in rows:
         cells = []
         for n in names:
             c = r[n]
             assert isinstance(c, dict)
             cells.append(f"{c['stable']} / {c['max_disp_m']} ({c['early_stable']})")
-        print(f"| {r['case']} | {r['expected_stable']} | " + " | ".join(cells) + " |")
+        lines.append([r["case"], r["expected_stable"], *cells])
+    print(markdown_table(["case", "expected", *names], lines))
+
+
+SPEED_COLUMNS = ("backend", "mode", "blocks", "towers", "towers_per_s", "towers_per_cpu_s",
+                 "ms_per_tower", "stable_share")
 
 
 def print_summary(s: dict) -> None:
     print(f"\n## {s['set']}\n")
-    print("| backend | mode | blocks | towers | towers/s | towers/CPU-s | ms/tower | stable share |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in s["speed"]:
-        print(f"| {r['backend']} | {r['mode']} | {r['blocks']} | {r['towers']} | "
-              f"{r['towers_per_s']} | {r['towers_per_cpu_s']} | {r['ms_per_tower']} | "
-              f"{r['stable_share']} |")
+    header = ["backend", "mode", "blocks", "towers", "towers/s", "towers/CPU-s", "ms/tower",
+              "stable share"]
+    print(markdown_table(header, [[r[k] for k in SPEED_COLUMNS] for r in s["speed"]]))
     print("\nlabel agreement (full runs):", s["pair_agreement"])
     print("early exit vs full run:", s["early_exit"])
     print("tau evidence:", s["tau_evidence"])
@@ -261,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    torch.set_num_threads(1)
+    set_threads(1)
     per2d = args.per_group or (6 if args.quick else 40)
     per3d = max(1, round(0.4 * per2d))
     t0 = time.perf_counter()

@@ -18,11 +18,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import torch
-
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
 from goalrl.core.io import atomic_write_text
+from goalrl.core.threads import set_threads
 
 OUT = Path("bench/results/train.json")
 
@@ -67,7 +66,7 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=50_000)
     p.add_argument("--blocks", type=int, default=2)
     args = p.parse_args()
-    torch.set_num_threads(1)
+    set_threads(1)
     rows = [
         bench_gdqn(args.steps, args.blocks),
         bench_sb3(args.steps, args.blocks, train_freq=4, gradient_steps=1, batch=32),

@@ -22,6 +22,7 @@ import torch.nn.functional as F
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_text
+from goalrl.core.threads import set_threads
 from goalrl.vision.models import MODELS, count_parameters, make_model
 
 OUT = Path("bench/results/vision.json")
@@ -39,7 +40,7 @@ def _rate(step, batch: int, seconds: float) -> float:
 
 def measure(name: str, size: int, threads: int, seconds: float) -> dict:
     """Training and inference images/s of model ``name`` at ``size`` px on ``threads`` threads."""
-    torch.set_num_threads(threads)
+    set_threads(threads)
     torch.manual_seed(0)
     model = make_model(name)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)

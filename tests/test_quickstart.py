@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from goalrl.cli import main
-from goalrl.experiments.report import Report, table, to_html
+from goalrl.core.tables import records_table
+from goalrl.experiments.report import Report, to_html
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_summary_and_recording(demo: Path) -> None:
 
 def test_html_renders_tables_and_images() -> None:
     rep = Report("T")
-    rep.add("S", table([{"a": 1, "b": 0.5}]) + "\n\n![fig](x.png)")
+    rep.add("S", records_table([{"a": 1, "b": 0.5}]) + "\n\n![fig](x.png)")
     page = to_html(rep.markdown(), "T")
     assert "<th>a</th>" in page and "<td>0.500</td>" in page
     assert "<img alt='fig' src='x.png'>" in page and "<h2>S</h2>" in page

@@ -47,12 +47,11 @@ def _add_train(rl_sub: Any) -> None:
 
 def train_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl train``: prints the headline numbers, returns 0."""
-    import torch
-
     from goalrl.agents.config import TrainConfig
     from goalrl.agents.trainer import train
+    from goalrl.core.threads import set_threads
 
-    torch.set_num_threads(int(os.environ.get("GOALRL_THREADS", "1")))
+    set_threads()
     cfg = TrainConfig(
         env=args.env, size=args.size, blocks=args.blocks, agent=args.agent, reward=args.reward,
         her=args.her, backend=args.backend, steps=args.steps, epochs=args.epochs,

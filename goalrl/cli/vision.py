@@ -76,11 +76,10 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    import torch
-
+    from goalrl.core.threads import set_threads
     from goalrl.vision.predict import evaluate_run
 
-    torch.set_num_threads(args.threads)
+    set_threads(args.threads)
     report = evaluate_run(args.run, args.data, _groups(args.groups), record=args.record)
     _print_report(report)
     return 0

@@ -8,16 +8,14 @@ seed, goalrl version, wall time, command line) is stored with the numbers.
 from __future__ import annotations
 
 import json
-import platform
-import sys
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from goalrl import __version__
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
+from goalrl.core.tables import markdown_table
 
 RESULTS_DIR = Path("results")
 
@@ -64,17 +62,6 @@ def write_results(
     return json_path, md_path
 
 
-def provenance() -> dict[str, Any]:
-    """goalrl version, Python, platform, command line and time of the run."""
-    return {
-        "goalrl_version": __version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "argv": sys.argv,
-        "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-
-
 def markdown(
     rows: Sequence[Row], *, title: str, notes: str = "", wall_time_s: float | None = None
 ) -> str:
@@ -85,18 +72,20 @@ def markdown(
             if m not in metrics:
                 metrics.append(m)
     header = ["", *[f"{m} {who}" for m in metrics for who in ("(ours)", "(paper)")]]
-    lines = [f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in rows:
-        cells = [row.label]
-        for m in metrics:
-            cells.append(_fmt(row.ours.get(m), row.spread.get(m)))
-            cells.append(_fmt(row.paper.get(m), None))
-        lines.append("| " + " | ".join(cells) + " |")
+    lines = [f"# {title}", "", markdown_table(header, [_cells(row, metrics) for row in rows])]
     if wall_time_s is not None:
         lines += ["", f"Wall time: {wall_time_s:.1f} s."]
     if notes:
         lines += ["", notes]
     return "\n".join(lines) + "\n"
+
+
+def _cells(row: Row, metrics: Sequence[str]) -> list[str]:
+    """The row's label, then ours and the paper's value for each metric."""
+    cells = [row.label]
+    for m in metrics:
+        cells += [_fmt(row.ours.get(m), row.spread.get(m)), _fmt(row.paper.get(m), None)]
+    return cells
 
 
 def _fmt(value: float | None, spread: float | None) -> str:

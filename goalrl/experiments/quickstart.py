@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from goalrl.experiments.report import Report, table
+from goalrl.core.tables import records_table
+from goalrl.experiments.report import Report
 from goalrl.scene import Block, Scene
 
 
@@ -71,8 +72,8 @@ def label_table(backends: list[str]) -> list[dict[str, object]]:
 
 def stage_physics(report: Report) -> None:
     rows = label_table(["grid", "pymunk", "pybullet"])
-    print(table(rows))
-    report.add("Physics: one label, three engines", table(rows) + "\n\nThe grid backend is "
+    print(records_table(rows))
+    report.add("Physics: one label, three engines", records_table(rows) + "\n\nThe grid backend is "
                "analytic (support rule + static-equilibrium LP); pymunk and pybullet simulate "
                "2 s at 1000 Hz and call a tower unstable when a block moves more than tau.")
 
@@ -91,7 +92,7 @@ def stage_data(report: Report, out: Path, scale: QuickstartScale, seed: int, pro
     balance = [{"group": g, **{k: v for k, v in s.items() if not isinstance(v, dict)}}
                for g, s in rep.summary["groups"].items()]
     report.add("Tower data", f"{rep.built + rep.resumed} scenes in {wall:.0f} s "
-               f"({scale.image_size} px) under `{root}`.\n\n" + table(balance)
+               f"({scale.image_size} px) under `{root}`.\n\n" + records_table(balance)
                + "\n\n![contact sheet](contact_sheet.png)")
     return root
 
@@ -115,7 +116,7 @@ def stage_vision(report: Report, out: Path, data: Path, scale: QuickstartScale, 
     print(f"stability classifier: test accuracy {ev['accuracy']:.3f}")
     rows = [{"group": g, "accuracy": a} for g, a in ev["accuracy_per_group"].items()]
     body = (f"Test accuracy **{ev['accuracy']:.3f}** after {scale.vision_epochs} epochs "
-            f"({wall:.0f} s).\n\n" + table(rows) + "\n\n![learning curve](vision-run/learning_curve.png)")
+            f"({wall:.0f} s).\n\n" + records_table(rows) + "\n\n![learning curve](vision-run/learning_curve.png)")
     try:
         res = analyze(load_model(run), data, np.random.default_rng(seed), limit=4, progress=progress)
         ex = res.examples[:4]

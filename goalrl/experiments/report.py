@@ -2,6 +2,7 @@
 
 The HTML is a faithful rendering of the subset of markdown the reports use (headings, paragraphs,
 pipe tables, images, fenced code), so a report opens in any browser with no extra package.
+Tables in the sections come from ``goalrl.core.tables``.
 """
 
 from __future__ import annotations
@@ -42,16 +43,6 @@ class Report:
         atomic_write_text(md_path, text)
         atomic_write_text(html_path, to_html(text, self.title))
         return md_path, html_path
-
-
-def table(rows: list[dict[str, object]]) -> str:
-    """A markdown pipe table of ``rows`` (keys of the first row are the columns)."""
-    if not rows:
-        return "_(no rows)_"
-    keys = list(rows[0])
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    lines += ["| " + " | ".join(_cell(r.get(k)) for k in keys) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def to_html(text: str, title: str) -> str:
@@ -96,9 +87,3 @@ def _inline(text: str) -> str:
     out = _IMAGE.sub(lambda m: f"<img alt='{m.group(1)}' src='{m.group(2)}'>", out)
     out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
     return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", out)
-
-
-def _cell(value: object) -> str:
-    if isinstance(value, float):
-        return f"{value:.3f}"
-    return "" if value is None else str(value)

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
-from goalrl.core.results import provenance
+from goalrl.core.provenance import provenance
+from goalrl.core.tables import markdown_table
 from goalrl.study.catalog import Catalog
 from goalrl.study.store import Rating, RatingStore
 
@@ -109,24 +110,33 @@ def _cell(a: float | None, b: float | None) -> str:
 
 def markdown(results: Sequence[GroupResult], *, subjects: int, model_source: str) -> str:
     """The paper's grid (blocks x shape/dimension), ours and the paper's, then a per-group list."""
-    found = {r.group: r for r in results}
     lines = [f"# {TITLE}", "", f"{subjects} subjects, {sum(r.ratings for r in results)} ratings; "
-             f"model: {model_source}.", "", "| # blocks | " + " | ".join(
-                 f"{c} (ours) | {c} (paper)" for c in COLUMNS) + " |", "|---" * 9 + "|"]
+             f"model: {model_source}.", "", _grid_table(results), "", _group_table(results), "",
+             "Human: 1-2 = unstable, 4-5 = stable, 3 = half correct. "
+             "Model: stable iff P(stable) >= 0.5, on the same (subject, image) pairs."]
+    return "\n".join(lines) + "\n"
+
+
+def _grid_table(results: Sequence[GroupResult]) -> str:
+    """The paper's table: one row per block count, ours and the paper's ``human/model`` per column."""
+    found = {r.group: r for r in results}
+    rows = []
     for row in ROWS:
-        cells = []
+        cells = [row]
         for col in COLUMNS:
             g = found.get(group_name(row, col))
             cells += [_cell(g.human, g.model) if g else "-", _cell(*PAPER[group_name(row, col)])]
-        lines.append(f"| {row} | " + " | ".join(cells) + " |")
-    lines += ["", "| group | ratings | images | subjects | human % | model % |", "|---" * 6 + "|"]
-    for r in [*results, overall(results)]:
-        model = "-" if r.model is None else f"{r.model:.1f}"
-        subj = "" if r.group == "all" else str(r.subjects)
-        lines.append(f"| {r.group} | {r.ratings} | {r.images} | {subj} | {r.human:.1f} | {model} |")
-    lines += ["", "Human: 1-2 = unstable, 4-5 = stable, 3 = half correct. "
-              "Model: stable iff P(stable) >= 0.5, on the same (subject, image) pairs."]
-    return "\n".join(lines) + "\n"
+        rows.append(cells)
+    header = ["# blocks", *[f"{c} {who}" for c in COLUMNS for who in ("(ours)", "(paper)")]]
+    return markdown_table(header, rows)
+
+
+def _group_table(results: Sequence[GroupResult]) -> str:
+    """One row per rated group, then all groups together."""
+    rows = [[r.group, r.ratings, r.images, "" if r.group == "all" else r.subjects,
+             f"{r.human:.1f}", "-" if r.model is None else f"{r.model:.1f}"]
+            for r in [*results, overall(results)]]
+    return markdown_table(["group", "ratings", "images", "subjects", "human %", "model %"], rows)
 
 
 def write_report(results: Sequence[GroupResult], out_dir: Path, *, subjects: int,

@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
+from goalrl.core.threads import set_threads
 from goalrl.vision.config import TrainConfig
 from goalrl.vision.data import TensorSplit, load_split
 from goalrl.vision.models import GAPClassifier, count_parameters, make_model
@@ -112,7 +113,7 @@ def make_optimizer(
 def fit(cfg: TrainConfig) -> dict[str, Any]:
     """Train per ``cfg``, write the run folder, return the test evaluation (``eval.json``)."""
     cfg.validate()
-    torch.set_num_threads(cfg.threads)
+    set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     train = load_split(
