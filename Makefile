@@ -22,6 +22,7 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check goalrl tests recipes bench
+	$(BIN)/lint-imports  # the layer and engine contracts in pyproject.toml
 
 typecheck: $(STAMP)
 	$(BIN)/mypy goalrl
