@@ -56,6 +56,8 @@ def support_margin(scene: Scene) -> float | None:
 class GridBackend:
     """Analytic stability (support rule + friction LP); ``seconds``/``hz`` are accepted and unused."""
 
+    simulates = False  # analytic: no motion, no final poses
+
     name = "grid"
 
     def check_stability(

@@ -102,6 +102,8 @@ def _centers_3d(bodies: list[pymunk.Body], scene: Scene) -> np.ndarray:
 class PymunkBackend:
     """Rigid rectangles on a ground slab in pymunk; single-layer scenes only."""
 
+    planar = True  # single-layer (2D) scenes only
+
     name = "pymunk"
 
     def check_stability(

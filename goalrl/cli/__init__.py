@@ -1,8 +1,12 @@
-"""`goalrl` command line: one parser, subcommands registered by the modules that own them.
+"""`goalrl` command line: one parser, one module per command group.
 
 Each module in ``COMMAND_MODULES`` exposes ``register(subparsers)``, adding its subcommands with
-``set_defaults(func=handler)``; handlers take the parsed namespace and return an exit code.
-Heavy imports (torch, engines) happen inside handlers so that ``goalrl --help`` stays fast.
+``set_defaults(func=handler)``; handlers take the parsed namespace and return an exit code. Flags are
+generated from the config dataclasses (``goalrl.core.flags``) and choices come from the registries,
+read when the parser is built. Heavy imports (torch, engines) happen inside handlers, so that
+``goalrl --help`` and every ``goalrl CMD --help`` stay fast (``bench/cli.py`` measures them).
+
+Every error, a bad flag included, is one line on stderr, ``goalrl: error: ...``, and exit code 2.
 """
 
 from __future__ import annotations
@@ -11,6 +15,9 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
+
+from goalrl.core.flags import DefaultsFormatter
 
 COMMAND_MODULES = [
     "goalrl.cli.vision",
@@ -21,8 +28,27 @@ COMMAND_MODULES = [
 ]
 
 
+class UsageError(ValueError):
+    """A bad command line (unknown flag or choice, missing argument), raised instead of exiting."""
+
+    def __init__(self, message: str, usage: str) -> None:
+        super().__init__(message)
+        self.usage = usage
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that raises ``UsageError`` (so ``main`` prints one line) and shows defaults."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message, self.format_usage())
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="goalrl",
         description="Learning manipulation under physics constraints with visual perception.",
     )
@@ -37,7 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(f"goalrl: error: {exc}\n{exc.usage}", end="", file=sys.stderr)
+        return 2
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()

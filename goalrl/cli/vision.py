@@ -6,15 +6,7 @@ import argparse
 import json
 from typing import Any
 
-
-def _groups(text: str | None) -> list[str] | None:
-    """``"all"``/None -> None (every group in the dataset); ``"4B-2D-Uni,6B-2D-Uni"`` -> list."""
-    if text is None or text == "all":
-        return None
-    groups = [g.strip() for g in text.split(",") if g.strip()]
-    if not groups:
-        raise ValueError(f"no scene groups in {text!r}")
-    return groups
+from goalrl.core.flags import RegistryChoice, add_flags, config_from_args, split_list
 
 
 def register(subparsers: Any) -> None:
@@ -27,25 +19,12 @@ def register(subparsers: Any) -> None:
 
 def _register_train(sub: Any) -> None:
     from goalrl.vision.config import TrainConfig
+    from goalrl.vision.registry import MODELS
 
-    d = TrainConfig(data="", out="")
     p = sub.add_parser("train", help="train a stability classifier on a tower dataset")
-    p.add_argument("--data", required=True, help="dataset folder (goalrl data generate)")
-    p.add_argument("--out", required=True, help="run folder to write")
-    p.add_argument("--train-groups", default=None, help="comma-separated groups, or all (default)")
-    p.add_argument("--test-groups", default=None, help="comma-separated groups, or all (default)")
-    p.add_argument("--model", default=d.model, choices=["vgg", "resnet"])
-    p.add_argument("--epochs", type=int, default=d.epochs)
-    p.add_argument("--train-per-group", type=int, default=None, help="cap training scenes/group")
-    p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--lr", type=float, default=d.lr, help="peak AdamW learning rate")
-    p.add_argument("--weight-decay", type=float, default=d.weight_decay)
-    p.add_argument("--image-size", type=int, default=d.image_size, help="input size in pixels")
-    p.add_argument("--masks", action="store_true", help="train on foreground masks, not RGB")
-    p.add_argument("--no-augment", action="store_true", help="turn augmentation off")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--threads", type=int, default=d.threads, help="torch CPU threads")
-    p.add_argument("--eval-every", type=int, default=d.eval_every)
+    add_flags(p, TrainConfig, required=("data", "out"), skip=("progress",),
+              choices={"model": RegistryChoice("model", MODELS.names)})
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_train)
 
 
@@ -53,7 +32,8 @@ def _register_eval(sub: Any) -> None:
     p = sub.add_parser("eval", help="evaluate a trained run; writes RUN/eval.json")
     p.add_argument("--run", required=True, help="run folder written by goalrl vision train")
     p.add_argument("--data", required=True, help="dataset folder")
-    p.add_argument("--groups", default=None, help="test groups (default: the run's test groups)")
+    p.add_argument("--groups", type=split_list, default=None, metavar="A,B|all",
+                   help="test groups (default: the run's test groups)")
     p.add_argument("--record", default=None, help="log images, CAMs and P(stable) to FILE.rrd")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.set_defaults(func=_eval)
@@ -62,15 +42,7 @@ def _register_eval(sub: Any) -> None:
 def _train(args: argparse.Namespace) -> int:
     from goalrl.vision.train import TrainConfig, fit
 
-    cfg = TrainConfig(
-        data=args.data, out=args.out, model=args.model,
-        train_groups=_groups(args.train_groups), test_groups=_groups(args.test_groups),
-        train_per_group=args.train_per_group, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-        weight_decay=args.weight_decay, image_size=args.image_size, masks=args.masks,
-        augment=not args.no_augment, seed=args.seed, threads=args.threads,
-        eval_every=args.eval_every,
-    )
-    report = fit(cfg)
+    report = fit(config_from_args(TrainConfig, args, progress=not args.no_progress))
     _print_report(report)
     return 0
 
@@ -80,7 +52,7 @@ def _eval(args: argparse.Namespace) -> int:
     from goalrl.vision.predict import evaluate_run
 
     set_threads(args.threads)
-    report = evaluate_run(args.run, args.data, _groups(args.groups), record=args.record)
+    report = evaluate_run(args.run, args.data, args.groups, record=args.record)
     _print_report(report)
     return 0
 

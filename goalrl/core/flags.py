@@ -45,8 +45,20 @@ def field_docs(cls: type) -> dict[str, str]:
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
                 and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
                 and isinstance(nxt.value.value, str)):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
+            docs[node.target.id] = " ".join(nxt.value.value.replace("``", "").split())
     return docs
+
+
+class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each optional flag's default once (not for required flags or help that names it)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.required or "(default:" in text or action.default in (None, argparse.SUPPRESS):
+            return text
+        if isinstance(action, argparse._StoreTrueAction | argparse._StoreFalseAction):
+            return text
+        return super()._get_help_string(action)
 
 
 def flag_name(field: str) -> str:
@@ -104,7 +116,8 @@ def add_flags(
             kwargs["required"] = True
         else:
             kwargs["default"] = default
-            text = f"{text} (default: {_show(default)})".strip()
+            if kwargs.get("action") is not argparse.BooleanOptionalAction:  # that one adds its own
+                text = f"{text} (default: {_show(default)})".strip()
         parser.add_argument(flag_name(f.name), dest=f.name, help=text, **kwargs)
 
 

@@ -23,26 +23,26 @@ SIMULATION_HZ = 1000  # Hz: the paper's simulation rate
 
 @dataclass(frozen=True)
 class GenerateConfig:
-    """Everything that decides a dataset's bytes (workers and executor do not).
-
-    groups:       scene groups, in order (see ``towers.SCENE_GROUPS``).
-    per_group:    scenes per group.
-    image_size:   side of the square images, px.
-    backend:      physics backend that labels the towers ("pybullet" | "pymunk").
-    seed:         the dataset seed; scene ``i`` of group ``g`` uses ``scene_rng(seed, g, i)``.
-    natural_rate: False: balanced groups (even index stable, odd unstable, by rejection);
-                  True: the first tower sampled, whatever its label.
-    """
+    """Everything that decides a dataset's bytes (workers and executor do not)."""
 
     groups: tuple[str, ...]
+    """scene groups, in order (see ``towers.SCENE_GROUPS``; ``all``: every paper group)"""
     per_group: int
+    """scenes per group (the paper: 1000)"""
     image_size: int = 224
+    """side of the square images, px (32..800)"""
     backend: str = "pybullet"
+    """physics backend that labels the towers (a simulating one: pybullet, or pymunk for 2D)"""
     seed: int = 0
+    """the dataset seed; scene i of group g uses ``scene_rng(seed, g, i)``"""
     natural_rate: bool = False
+    """keep the first tower sampled, whatever its label (default: balanced, even index stable)"""
     seconds: float = SIMULATED_SECONDS
+    """simulated time per stability check, s (the paper: 2)"""
     hz: int = SIMULATION_HZ
+    """simulation rate, Hz (the paper: 1000)"""
     max_attempts: int = MAX_ATTEMPTS
+    """towers sampled at most per balanced scene before giving up"""
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
