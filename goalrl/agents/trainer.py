@@ -27,8 +27,8 @@ from goalrl.agents.epochs import TestMetrics, best_epoch, run_test_epoch
 from goalrl.agents.gdqn import GDQNLoss, make_target_updater
 from goalrl.agents.her import make_her_buffer
 from goalrl.agents.networks import make_qvalue_actor
-from goalrl.agents.plots import plot_learning_curve
 from goalrl.agents.policy import CHECKPOINTS, save_checkpoint
+from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
 
 TEST_SEED_OFFSET = 1_000_003  # test envs draw episodes independent of the training envs
@@ -138,7 +138,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
     results = summarize(cfg, history, wall)
     results["cpu_time_s"] = round(cpu, 2)  # this process's CPU time: the one-core cost on a shared machine
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, sort_keys=True))
-    plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg))
+    plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg), panels=[Panel(
+        {"success_rate": "success rate (SR)", "overlap_ratio": "overlap ratio (OR)"},
+        ylabel="test metric", ylim=(-0.02, 1.02), legend="lower right")])
     return results
 
 

@@ -25,6 +25,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from goalrl import __version__
+from goalrl.core.figures import CurveStyle, Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.threads import set_threads
 from goalrl.vision.config import TrainConfig
@@ -158,30 +159,8 @@ def save_run(
     atomic_write_bytes(run / CHECKPOINT_NAME, buf.getvalue())
     atomic_write_text(run / "config.json", json.dumps(asdict(cfg), indent=2, sort_keys=True))
     atomic_write_text(run / "history.json", json.dumps(history, indent=2))
-    plot_learning_curve(history, run / "learning_curve.png", title=f"{cfg.model} on {cfg.data}")
-
-
-def plot_learning_curve(history: list[dict[str, float]], path: Path, title: str) -> None:
-    """Train loss and train/test accuracy against epoch, saved as a PNG (written atomically)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = [r["epoch"] for r in history]
-    fig, (ax_loss, ax_acc) = plt.subplots(1, 2, figsize=(9, 3.5))
-    ax_loss.plot(epochs, [r["train_loss"] for r in history], label="train loss")
-    ax_acc.plot(epochs, [r["train_accuracy"] for r in history], label="train (augmented)")
-    tested = [r for r in history if "test_accuracy" in r]
-    ax_acc.plot([r["epoch"] for r in tested], [r["test_accuracy"] for r in tested], "o-", label="test")
-    ax_loss.set_xlabel("epoch")
-    ax_acc.set_xlabel("epoch")
-    ax_acc.set_ylabel("accuracy")
-    for ax in (ax_loss, ax_acc):
-        ax.legend()
-        ax.grid(alpha=0.3)
-    fig.suptitle(title, fontsize=9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    plot_learning_curve(
+        history, run / "learning_curve.png", title=f"{cfg.model} on {cfg.data}", x="epoch",
+        xlabel="epoch", style=CurveStyle(width=4.5, title_size=9, savefig={"bbox_inches": "tight"}),
+        panels=[Panel({"train_loss": "train loss"}), Panel(
+            {"train_accuracy": "train (augmented)", "test_accuracy": "test"}, ylabel="accuracy")])
