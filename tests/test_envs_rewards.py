@@ -77,7 +77,7 @@ def test_leading_dims_and_errors() -> None:
     b = torch.stack([HALF, GOAL]).reshape(2, 1, 4, 6)
     g = GOAL.expand(2, 1, 4, 6)
     assert compute_reward("overlap", a, b, g).tolist() == [[1.0], [2.0]]
-    with pytest.raises(ValueError, match="unknown reward 'or'; choose one of sparse, overlap, distance, placement"):
+    with pytest.raises(ValueError, match="unknown reward 'or'; choose one of distance, overlap, placement, sparse"):
         compute_reward("or", a, b, g)
     with pytest.raises(ValueError, match=r"grids must have shape \[..., H, W\], got \[6\]"):
         overlap_ratio(GOAL[0], GOAL[0])

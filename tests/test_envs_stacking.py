@@ -204,7 +204,7 @@ def test_errors() -> None:
     env.reset()
     with pytest.raises(ValueError, match="invalid action 3; choose one of 0=left, 1=right, 2=down"):
         _step(env, torch.tensor([0, 3]))
-    with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of sparse, overlap, distance, placement"):
+    with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of distance, overlap, placement, sparse"):
         TargetStackingEnv(reward="dense")
     with pytest.raises(ValueError, match="unknown backend 'bullet'; choose one of grid, pybullet, pymunk"):
         TargetStackingEnv(backend="bullet")

@@ -11,7 +11,7 @@ import torch
 
 from goalrl.cli import main as goalrl_main  # noqa: E402
 from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
-from goalrl.vision.data import image_path, read_index  # noqa: E402
+from goalrl.towers.layout import image_path, read_index  # noqa: E402
 from goalrl.vision.predict import EVAL_NAME, load_model, predict_images  # noqa: E402
 from goalrl.vision.train import TrainConfig, fit  # noqa: E402
 

@@ -14,6 +14,10 @@ stacking      10 000   1000  200 000
 
 ``steps`` (total training steps) rescales E and the memory by ``steps / (100 * E)`` so a short run
 keeps the same shape (annealing over the first 20 % of training, etc.); T stays the paper's.
+
+The schedule, the updates per batch and the rewards of each env come from its ``EnvSpec`` in
+``goalrl.envs.registry.ENVS``; ``agent``, ``reward`` and ``backend`` are checked against their
+registries. Torch-free: ``goalrl rl train --help`` builds its flags from this dataclass.
 """
 
 from __future__ import annotations
@@ -22,64 +26,103 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from goalrl.envs.rewards import REWARD_NAMES, check_grid_reward
+from goalrl.agents.registry import AGENTS
+from goalrl.core.devices import check_device
+from goalrl.envs.registry import ENVS, Schedule, check_grid_reward
 
-ENVS = ("navigation", "stacking")
-AGENTS = ("gdqn", "dqn")
-REWARDS = REWARD_NAMES  # one list: goalrl.envs.rewards
-BACKENDS = ("grid", "pymunk", "pybullet")
-# learner steps per collector batch of 256 env steps: one per 64 (navigation) / 16 (stacking) steps
-UPDATES_PER_BATCH = {"navigation": 4, "stacking": 16}
+ARCHS = ("mlp", "cnn")
+LOGGERS = ("csv", "tensorboard", "wandb", "none")
 
 
 @dataclass
 class TrainConfig:
     """One training run. ``None`` fields are filled from the paper's schedule by ``resolved()``."""
 
-    env: str = "navigation"  # navigation | stacking
-    size: int = 5  # gridworld side (navigation)
-    blocks: int = 2  # number of blocks (stacking)
-    agent: str = "gdqn"  # gdqn (state + goal) | dqn (state only)
-    reward: str = "sparse"  # sparse | overlap (OR) | distance (DT) | placement (ours); stacking
-    her: bool = False  # hindsight relabelling ('future' strategy) through HERReplayBuffer
-    her_ratio: float = 0.8  # fraction of each batch relabelled when her is on
-    backend: str = "grid"  # stability backend of the stacking env
-    steps: int | None = None  # total training steps (default: epochs * paper epoch size)
+    env: str = "navigation"
+    """task (goalrl.envs.registry.ENVS)"""
+    size: int = 5
+    """gridworld side (navigation)"""
+    blocks: int = 2
+    """number of blocks (stacking)"""
+    agent: str = "gdqn"
+    """gdqn (state + goal) or dqn (state only)"""
+    reward: str = "sparse"
+    """sparse, overlap (OR), distance (DT) or placement (ours, stacking only)"""
+    her: bool = False
+    """hindsight relabelling ('future' strategy) through HERReplayBuffer"""
+    her_ratio: float = 0.8
+    """fraction of each batch relabelled when her is on"""
+    backend: str = "grid"
+    """stability backend of the stacking env"""
+    steps: int | None = None
+    """total training steps, rescaling the schedule (None: epochs * the paper's epoch size)"""
     epochs: int = 100
-    epoch_steps: int | None = None  # E
-    test_steps: int | None = None  # T
-    buffer_size: int | None = None  # replay memory (transitions)
+    """training epochs, each followed by a greedy test epoch"""
+    epoch_steps: int | None = None
+    """env steps per training epoch, E (None: from steps)"""
+    test_steps: int | None = None
+    """env steps per test epoch, T (None: the paper's)"""
+    buffer_size: int | None = None
+    """replay memory in transitions (None: the paper's, scaled by steps)"""
     anneal_epochs: int = 20
+    """epochs over which epsilon goes from eps_start to eps_end"""
     eps_start: float = 1.0
+    """initial exploration epsilon"""
     eps_end: float = 0.1
-    n_envs: int = 64  # envs stepped together in one collector batch
-    frames_per_batch: int = 256  # env steps per collector iteration (4 steps of each env)
-    updates_per_batch: int | None = None  # learner steps per collector batch (navigation 4, stacking 16)
+    """final exploration epsilon"""
+    n_envs: int = 64
+    """envs stepped together in one collector batch"""
+    frames_per_batch: int = 256
+    """env steps per collector iteration (a multiple of n_envs; the CLI's default is 4 * n_envs)"""
+    updates_per_batch: int | None = None
+    """learner steps per collector batch (None: the env's, navigation 4, stacking 16)"""
     batch_size: int = 128
-    learning_starts: int | None = None  # env steps before the first update (default 1 % of steps)
+    """transitions per learner step"""
+    learning_starts: int | None = None
+    """env steps before the first update (None: steps // 100)"""
     lr: float = 1e-3
+    """Adam learning rate"""
     gamma: float = 0.9
-    target_update: str = "hard"  # hard (every target_period learner steps) | soft
+    """discount factor"""
+    target_update: str = "hard"
+    """hard (copy every target_period learner steps) or soft (Polyak, tau)"""
     target_period: int = 250
+    """learner steps between hard target updates"""
     tau: float = 0.01
+    """soft target update rate"""
     double_dqn: bool = True
+    """choose the bootstrap action with the online network, value it with the target network"""
     loss_function: str = "l2"
-    arch: str = "mlp"  # mlp (2 x 64, the paper) | cnn
+    """l2 (the paper's squared error) or smooth_l1"""
+    arch: str = "mlp"
+    """Q network: mlp (2 x 64, the paper) or cnn"""
     hidden: int = 64
-    max_episode_steps: int | None = None  # env time limit (default: the env's own)
+    """hidden width of the Q network"""
+    max_episode_steps: int | None = None
+    """env time limit (None: the env's own)"""
     seed: int = 0
-    record: str | None = None  # .rrd file of the last test epoch's episodes
+    """seeds the networks, exploration and the envs"""
+    record: str | None = None
+    """.rrd file to record the best policy's test episodes to (rerun)"""
+    device: str = "auto"
+    """where the networks, the replay buffer and the batches live: auto (cuda when available), cpu,
+    cuda; the envs step on the CPU"""
+    logger: str = "csv"
+    """metrics logger (TorchRL's): csv (RUN/metrics/scalars/*.csv), tensorboard, wandb or none"""
     extra: dict[str, Any] = field(default_factory=dict)
+    """free-form provenance from the caller (e.g. the recipe and scale)"""
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
-        _choice("env", self.env, ENVS)
-        _choice("agent", self.agent, AGENTS)
-        _choice("reward", self.reward, REWARDS)
-        _choice("backend", self.backend, BACKENDS)
-        _choice("arch", self.arch, ("mlp", "cnn"))
-        if self.env == "navigation" and self.reward != "sparse":
-            raise ValueError("navigation only has the sparse reward; drop --reward")
+        from goalrl.backends import available_backends
+
+        spec = ENVS.get(self.env)
+        AGENTS.check(self.agent)
+        _choice("backend", self.backend, tuple(available_backends()))
+        _choice("arch", self.arch, ARCHS)
+        _choice("logger", self.logger, LOGGERS)
+        check_device(self.device)
+        spec.check_reward(self.env, self.reward)
         if self.her:
             check_grid_reward(self.reward)
         if self.steps is not None and self.steps < self.epochs:
@@ -92,7 +135,8 @@ class TrainConfig:
     def resolved(self) -> TrainConfig:
         """A copy with the schedule (E, T, memory, learning_starts) filled in."""
         self.validate()
-        paper_e, paper_t, paper_mem = paper_schedule(self.env, self.size)
+        spec = ENVS.get(self.env)
+        paper_e, paper_t, paper_mem = paper_schedule(self)
         paper_steps = paper_e * self.epochs
         steps = self.steps if self.steps is not None else paper_steps
         scale = steps / paper_steps
@@ -103,7 +147,7 @@ class TrainConfig:
             epoch_steps=epoch_steps,
             test_steps=self.test_steps or paper_t,
             buffer_size=self.buffer_size or max(self.batch_size, round(paper_mem * scale)),
-            updates_per_batch=self.updates_per_batch or UPDATES_PER_BATCH[self.env],
+            updates_per_batch=self.updates_per_batch or spec.updates_per_batch,
             learning_starts=(
                 self.learning_starts if self.learning_starts is not None else steps // 100
             ),
@@ -118,13 +162,9 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
-def paper_schedule(env: str, size: int) -> tuple[int, int, int]:
-    """(epoch steps E, test steps T, memory) of the paper for an env."""
-    if env == "stacking":
-        return 10_000, 1_000, 200_000
-    if size <= 5:
-        return 1_000, 100, 20_000
-    return 3_000, 100, 30_000
+def paper_schedule(cfg: TrainConfig) -> Schedule:
+    """(epoch steps E, test steps T, memory) of the paper for the env of ``cfg``."""
+    return ENVS.get(cfg.env).schedule(cfg)
 
 
 def from_dict(data: dict[str, Any]) -> TrainConfig:

@@ -8,6 +8,7 @@ mean ``overlap_ratio`` of the end scene over the finished episodes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -36,8 +37,18 @@ def run_test_epoch(
     n_envs = int(env.batch_size[0])
     horizon = max(1, test_steps // n_envs)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        rollout = env.rollout(horizon, actor, break_when_any_done=False, auto_reset=True)
+        rollout = env.rollout(horizon, on_env_device(actor, env), break_when_any_done=False,
+                              auto_reset=True)
     return episode_metrics(rollout), rollout
+
+
+def on_env_device(actor: QValueActor, env: EnvBase) -> Callable[[TensorDictBase], TensorDictBase]:
+    """``actor`` itself when it sits on the env's device; else a policy that moves each
+    TensorDict to the actor's device and the result back."""
+    device = next(actor.parameters()).device
+    if env.device is None or device == env.device:
+        return actor
+    return lambda td: actor(td.to(device)).to(env.device)
 
 
 def episode_metrics(rollout: TensorDictBase) -> TestMetrics:

@@ -15,6 +15,7 @@ import torch
 from torchrl.modules import QValueActor
 
 from goalrl.agents.networks import make_qvalue_actor
+from goalrl.agents.registry import AGENTS
 
 CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
 
@@ -53,7 +54,7 @@ def load_policy(run_dir: str | Path, which: str = "best") -> QValueActor:
     actor = make_qvalue_actor(
         tuple(payload["grid_shape"]),
         int(payload["n_actions"]),
-        use_goal=cfg["agent"] == "gdqn",
+        use_goal=AGENTS.get(cfg["agent"]).use_goal,
         arch=cfg["arch"],
         hidden=int(cfg["hidden"]),
     )

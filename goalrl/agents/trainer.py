@@ -1,14 +1,19 @@
 """Train GDQN / DQN with the paper's epoch protocol on TorchRL collectors and replay buffers.
 
-``train(cfg, out_dir)`` runs top to bottom: seed -> envs -> Q actor -> loss + target updater ->
-replay buffer (uniform, or ``HERReplayBuffer``) -> ``Collector`` writing into it -> epochs of
-``epoch_steps`` env steps with ``updates_per_batch`` learner steps per collector batch -> a greedy
-test epoch after each -> results.json, checkpoints, learning curve. Returns the results dict.
+``train(cfg, out_dir)`` runs top to bottom: seed -> envs (``goalrl.envs.registry.make_env``, any
+registered env) -> Q actor -> loss + target updater -> replay buffer (uniform, or
+``HERReplayBuffer``) -> ``Collector`` writing into it -> epochs of ``epoch_steps`` env steps with
+``updates_per_batch`` learner steps per collector batch -> a greedy test epoch after each ->
+results.json, checkpoints, learning curve, metrics (TorchRL logger). Returns the results dict.
+
+``cfg.device``: the Q networks, the replay storage and the sampled batches live there; the envs
+step on the CPU and the collector moves data between the two.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -28,27 +33,22 @@ from goalrl.agents.gdqn import GDQNLoss, make_target_updater
 from goalrl.agents.her import make_her_buffer
 from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.policy import CHECKPOINTS, save_checkpoint
+from goalrl.agents.registry import AGENTS
+from goalrl.core.devices import resolve_device
 from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
+from goalrl.envs.registry import ENVS, make_env_from_config
 
 TEST_SEED_OFFSET = 1_000_003  # test envs draw episodes independent of the training envs
 
 
+METRICS = ("success_rate", "overlap_ratio", "epsilon", "loss", "episodes", "epoch_wall_s")
+METRICS_DIR = "metrics"  # RUN/metrics/scalars/<metric>.csv with the csv logger
+
+
 def make_env(cfg: TrainConfig, n_envs: int, seed: int) -> EnvBase:
     """The batched env of a config (``batch_size=[n_envs]``)."""
-    if cfg.env == "navigation":
-        from goalrl.envs.gridworld import GridNavigationEnv
-
-        return GridNavigationEnv(
-            cfg.size, batch_size=[n_envs], max_steps=cfg.max_episode_steps, seed=seed
-        )
-    from goalrl.envs.stacking import TargetStackingEnv
-
-    kwargs: dict[str, Any] = {"max_steps": cfg.max_episode_steps} if cfg.max_episode_steps else {}
-    return TargetStackingEnv(
-        n_blocks=cfg.blocks, backend=cfg.backend, reward=cfg.reward, batch_size=[n_envs],
-        seed=seed, **kwargs,
-    )
+    return make_env_from_config(cfg, batch_size=[n_envs], seed=seed)
 
 
 def grid_shape_of(env: EnvBase) -> tuple[int, int]:
@@ -87,16 +87,17 @@ class Learner:
         return float(loss.detach())
 
 
-def make_buffer(cfg: TrainConfig) -> TensorDictReplayBuffer:
-    """Uniform replay over uint8 grids, or HER relabelling ('future') when ``cfg.her``."""
-    storage = LazyTensorStorage(int(cfg.buffer_size or 0))
+def make_buffer(cfg: TrainConfig, device: torch.device | None = None) -> TensorDictReplayBuffer:
+    """Uniform replay over uint8 grids (on ``device``), or HER relabelling ('future') when ``cfg.her``."""
+    storage = LazyTensorStorage(int(cfg.buffer_size or 0), device=device or "cpu")
     if cfg.her:
         return make_her_buffer(cfg, storage)
     return TensorDictReplayBuffer(storage=storage)
 
 
 def make_collector(
-    cfg: TrainConfig, env: EnvBase, policy: TensorDictSequential, buffer: TensorDictReplayBuffer
+    cfg: TrainConfig, env: EnvBase, policy: TensorDictSequential, buffer: TensorDictReplayBuffer,
+    device: torch.device | None = None,
 ) -> Collector:
     """A ``Collector`` of ``frames_per_batch`` env steps per batch.
 
@@ -106,10 +107,45 @@ def make_collector(
     fpb = cfg.frames_per_batch
     total = -(-int(cfg.steps or 0) // fpb) * fpb
     her = {"replay_buffer": buffer, "replay_write_mode": "trajectory"} if cfg.her else {}
+    # off the CPU the collector casts env outputs to the policy's device and stores there
+    moves = {} if device is None or device.type == "cpu" else {
+        "env_device": env.device, "policy_device": device, "storing_device": device}
     return Collector(
         env, policy, frames_per_batch=fpb, total_frames=total,
-        auto_register_policy_transforms=False, **her,
+        auto_register_policy_transforms=False, **her, **moves,
     )
+
+
+def make_logger(cfg: TrainConfig, out: Path) -> Any:
+    """The TorchRL logger of ``cfg.logger`` writing under ``out`` (None for ``none``)."""
+    if cfg.logger == "none":
+        return None
+    if cfg.logger == "csv":
+        from torchrl.record.loggers import CSVLogger
+
+        shutil.rmtree(out / METRICS_DIR, ignore_errors=True)  # its files append: start afresh
+        return CSVLogger(exp_name=METRICS_DIR, log_dir=str(out))
+    import importlib.util
+
+    if importlib.util.find_spec(cfg.logger) is None:  # the package is named as the logger
+        raise ValueError(f"logger {cfg.logger!r} needs the {cfg.logger} package: pip install {cfg.logger}")
+    if cfg.logger == "tensorboard":
+        from torchrl.record.loggers import TensorboardLogger
+
+        return TensorboardLogger(exp_name=METRICS_DIR, log_dir=str(out))
+    from torchrl.record.loggers import WandbLogger
+
+    return WandbLogger(exp_name=run_title(cfg), save_dir=str(out), project="goalrl",
+                       config=cfg.to_dict())
+
+
+def log_epoch(logger: Any, row: dict[str, Any]) -> None:
+    """One test epoch's metrics (those that are set), at its env step."""
+    if logger is None:
+        return
+    for name in METRICS:
+        if row.get(name) is not None:
+            logger.log_scalar(name, float(row[name]), step=int(row["steps"]))
 
 
 def test_env_count(cfg: TrainConfig, env: EnvBase) -> int:
@@ -124,14 +160,15 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
+    device, logger = resolve_device(cfg.device), make_logger(cfg, out)
     start, cpu_start = time.perf_counter(), time.process_time()
     env = make_env(cfg, cfg.n_envs, cfg.seed)
     test_env = make_env(cfg, test_env_count(cfg, env), cfg.seed + TEST_SEED_OFFSET)
     shape, n_actions = grid_shape_of(env), int(env.action_spec.space.n)
     actor = make_qvalue_actor(
-        shape, n_actions, use_goal=cfg.agent == "gdqn", arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
-    )
-    history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress)
+        shape, n_actions, use_goal=AGENTS.get(cfg.agent).use_goal, arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
+    ).to(device)
+    history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress, logger)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     if cfg.record:
         _record(cfg, out, test_env, shape)
@@ -146,13 +183,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
 
 def _run_epochs(
     cfg: TrainConfig, env: EnvBase, test_env: EnvBase, actor: QValueActor, out: Path,
-    shape: tuple[int, int], n_actions: int, progress: bool,
+    shape: tuple[int, int], n_actions: int, progress: bool, logger: Any = None,
 ) -> list[dict[str, Any]]:
     """The epoch loop: collect + learn, test after every ``epoch_steps`` env steps."""
-    egreedy = EGreedyModule(env.action_spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end)
+    device = next(actor.parameters()).device
+    egreedy = EGreedyModule(env.action_spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end).to(device)
     policy = TensorDictSequential(actor, egreedy)
-    learner, buffer = Learner(actor, cfg), make_buffer(cfg)
-    collector = make_collector(cfg, env, policy, buffer)
+    learner, buffer = Learner(actor, cfg), make_buffer(cfg, device)
+    collector = make_collector(cfg, env, policy, buffer, device)
     history: list[dict[str, Any]] = []
     frames, losses, tic = 0, [], time.perf_counter()
     save: dict[str, Any] = {"config": cfg.to_dict(), "grid_shape": shape, "n_actions": n_actions}
@@ -169,6 +207,7 @@ def _run_epochs(
         while frames >= (len(history) + 1) * int(cfg.epoch_steps or 1) and len(history) < cfg.epochs:
             metrics, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
             history.append(_epoch_row(len(history), frames, egreedy, metrics, losses, tic))
+            log_epoch(logger, history[-1])
             losses, tic = [], time.perf_counter()
             bar.set_postfix(sr=f"{metrics.success_rate:.2f}", eps=f"{float(egreedy.eps):.2f}")
             if best_epoch(history) == len(history) - 1:
@@ -217,8 +256,7 @@ def summarize(cfg: TrainConfig, history: list[dict[str, Any]], wall: float) -> d
 def run_title(cfg: TrainConfig) -> str:
     """Short label of a run, e.g. ``gdqn navigation 5x5`` or ``gdqn+distance stacking 3 blocks``."""
     agent = cfg.agent + ("" if cfg.reward == "sparse" else f"+{cfg.reward}") + ("+her" if cfg.her else "")
-    where = f"{cfg.size}x{cfg.size}" if cfg.env == "navigation" else f"{cfg.blocks} blocks"
-    return f"{agent} {cfg.env} {where}"
+    return " ".join(filter(None, (agent, cfg.env, ENVS.get(cfg.env).label(cfg))))
 
 
 def _record(cfg: TrainConfig, out: Path, test_env: EnvBase, shape: tuple[int, int]) -> None:

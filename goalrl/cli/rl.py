@@ -9,7 +9,7 @@ import subprocess
 import sys
 from typing import Any
 
-from goalrl.agents.config import AGENTS, BACKENDS, ENVS, REWARDS
+from goalrl.core.flags import RegistryChoice, add_flags, config_from_args
 
 RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules adding ``rl <cmd>``
 
@@ -26,37 +26,42 @@ def register(subparsers: Any) -> None:
     replay.set_defaults(func=replay_command)
 
 
+def _choices() -> dict[str, RegistryChoice]:
+    """``--env``, ``--agent``, ``--reward``, ``--backend`` take the names of their registries."""
+    from goalrl.agents.config import ARCHS, LOGGERS
+    from goalrl.agents.registry import AGENTS
+    from goalrl.backends import available_backends
+    from goalrl.core.devices import DEVICES
+    from goalrl.envs.registry import ENVS, REWARDS
+
+    return {"env": RegistryChoice("env", ENVS.names), "agent": RegistryChoice("agent", AGENTS.names),
+            "reward": RegistryChoice("reward", REWARDS.names),
+            "backend": RegistryChoice("backend", available_backends),
+            "arch": RegistryChoice("arch", lambda: ARCHS), "device": RegistryChoice("device", lambda: DEVICES),
+            "logger": RegistryChoice("logger", lambda: LOGGERS)}
+
+
 def _add_train(rl_sub: Any) -> None:
+    from goalrl.agents.config import TrainConfig
+
     p = rl_sub.add_parser("train", help="train GDQN / DQN with the paper's epoch protocol")
-    p.add_argument("--env", choices=ENVS, required=True)
-    p.add_argument("--out", required=True, help="run folder (results.json, checkpoints, curve)")
-    p.add_argument("--size", type=int, default=5, help="gridworld side (navigation)")
-    p.add_argument("--blocks", type=int, default=2, help="number of blocks (stacking)")
-    p.add_argument("--agent", choices=AGENTS, default="gdqn")
-    p.add_argument("--reward", choices=REWARDS, default="sparse")
-    p.add_argument("--her", action="store_true", help="hindsight relabelling ('future')")
-    p.add_argument("--backend", choices=BACKENDS, default="grid")
-    p.add_argument("--steps", type=int, default=None, help="total training steps (scales schedule)")
-    p.add_argument("--epochs", type=int, default=100)
-    p.add_argument("--n-envs", type=int, default=64, help="envs per collector batch")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--record", default=None, metavar="FILE.rrd", help="record test episodes")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--out", required=True, help="run folder (results.json, checkpoints, curve, metrics)")
+    add_flags(p, TrainConfig, required=("env",), skip=("frames_per_batch",), choices=_choices())
+    p.add_argument("--frames-per-batch", type=int, default=None,
+                   help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=train_command)
 
 
 def train_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl train``: prints the headline numbers, returns 0."""
+    import torch
+
     from goalrl.agents.config import TrainConfig
     from goalrl.agents.trainer import train
-    from goalrl.core.threads import set_threads
 
-    set_threads()
-    cfg = TrainConfig(
-        env=args.env, size=args.size, blocks=args.blocks, agent=args.agent, reward=args.reward,
-        her=args.her, backend=args.backend, steps=args.steps, epochs=args.epochs,
-        n_envs=args.n_envs, frames_per_batch=4 * args.n_envs, seed=args.seed, record=args.record,
-    )
+    torch.set_num_threads(int(os.environ.get("GOALRL_THREADS", "1")))
+    cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     res = train(cfg, args.out, progress=not args.no_progress)
     line = f"success_rate {res['success_rate']:.3f} (best epoch {res['best_epoch']})"
     if res["overlap_ratio"] is not None:

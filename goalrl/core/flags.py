@@ -117,7 +117,8 @@ def add_flags(
         else:
             kwargs["default"] = default
             if kwargs.get("action") is not argparse.BooleanOptionalAction:  # that one adds its own
-                text = f"{text} (default: {_show(default)})".strip()
+                shown = "None" if default is None and kwargs.get("type") is not split_list else _show(default)
+                text = f"{text} (default: {shown})".strip()
         parser.add_argument(flag_name(f.name), dest=f.name, help=text, **kwargs)
 
 

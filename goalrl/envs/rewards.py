@@ -25,11 +25,19 @@ they are added to the task reward, so success pays in every variant.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable
 
 import numpy as np
 import torch
 from scipy.ndimage import distance_transform_cdt
+
+# the registry is the one list of rewards; these names stay importable from here
+from goalrl.envs.registry import check_grid_reward, check_reward_name, reward_function
+
+__all__ = [
+    "check_grid_reward", "check_reward_name", "compute_reward", "distance_map", "distance_maps",
+    "distance_reward", "goal_distance", "is_success", "overlap_ratio", "overlap_reward",
+    "sparse_reward",
+]
 
 DT_CACHE_SIZE = 4096  # distance maps kept (one per distinct target grid)
 _DT_CACHE: OrderedDict[bytes, np.ndarray] = OrderedDict()
@@ -74,10 +82,10 @@ def distance_map(target: np.ndarray) -> np.ndarray:
 def distance_maps(desired: torch.Tensor) -> torch.Tensor:
     """float32 [..., H, W]: ``distance_map`` of every target, computed once per distinct grid."""
     h, w = desired.shape[-2:]
-    flat = desired.reshape(-1, h * w).to(torch.uint8)
+    flat = desired.reshape(-1, h * w).to(device="cpu", dtype=torch.uint8)
     unique, inverse = torch.unique(flat, dim=0, return_inverse=True)
     maps = np.stack([distance_map(g.numpy().reshape(h, w)) for g in unique])
-    return torch.from_numpy(maps)[inverse].reshape(desired.shape)
+    return torch.from_numpy(maps)[inverse].reshape(desired.shape).to(desired.device)
 
 
 def goal_distance(state: torch.Tensor, dist_map: torch.Tensor) -> torch.Tensor:
@@ -115,37 +123,9 @@ def distance_reward(
     return sparse_reward(achieved, next_achieved, desired) - torch.sign(delta)
 
 
-REWARDS: dict[str, Callable[..., torch.Tensor]] = {
-    "sparse": sparse_reward,
-    "overlap": overlap_reward,
-    "distance": distance_reward,
-}
-
-
-# rewards of release events, computed by the env (not functions of grids)
-EVENT_REWARDS = ("placement",)
-REWARD_NAMES = (*REWARDS, *EVENT_REWARDS)
-
-
-def check_reward_name(name: str) -> str:
-    """Return ``name`` when it is a known reward; ValueError naming the choices otherwise."""
-    if name not in REWARD_NAMES:
-        raise ValueError(f"unknown reward {name!r}; choose one of {', '.join(REWARD_NAMES)}")
-    return name
-
-
-def check_grid_reward(name: str) -> str:
-    """Return ``name`` when ``compute_reward`` can recompute it from grids (HER); ValueError otherwise."""
-    if check_reward_name(name) in EVENT_REWARDS:
-        raise ValueError(
-            f"reward {name!r} scores block releases, which grids alone do not show, so it cannot be "
-            f"recomputed for relabelled goals; use one of {', '.join(REWARDS)}"
-        )
-    return name
-
-
 def compute_reward(
     name: str, achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor
 ) -> torch.Tensor:
-    """The reward ``name`` ("sparse", "overlap", "distance") of a batch of transitions, float32 [...]."""
-    return REWARDS[check_grid_reward(name)](achieved, next_achieved, desired)
+    """The reward ``name`` of a batch of transitions, float32 [...] (any recomputable reward of
+    ``goalrl.envs.registry.REWARDS``: "sparse", "overlap", "distance" and those users register)."""
+    return reward_function(name)(achieved, next_achieved, desired)

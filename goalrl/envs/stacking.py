@@ -26,6 +26,7 @@ from goalrl.envs import rewards
 from goalrl.envs.blocks import BLOCK_COLS, BLOCK_LENGTH_CELLS, BLOCK_ROWS
 from goalrl.envs.drawing import render_grid
 from goalrl.envs.goal_env import GoalEnvBase, count_spec, flag_spec, grid_spec
+from goalrl.envs.registry import check_env_reward
 from goalrl.envs.stability import CacheStats, StabilityCache
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target, select_targets, target_pool
 
@@ -47,7 +48,7 @@ class TargetStackingEnv(GoalEnvBase):
     Args:
         n_blocks: blocks per target; a pool exists for 2, 3, 4, 5 and 6.
         backend: "grid" (analytic), "pymunk" or "pybullet", or a Backend instance.
-        reward: "sparse", "overlap", "distance" or "placement" (``goalrl.envs.rewards``).
+        reward: "sparse", "overlap", "distance" or "placement" (``goalrl.envs.registry.REWARDS``).
         batch_size: ``[N]``.
         grid_size: (H, W) cells; default ``DEFAULT_GRID_SIZE`` = (8, 12), which fits every pool.
         max_steps: time limit (truncation); default ``n_blocks * (H + W)``.
@@ -77,7 +78,7 @@ class TargetStackingEnv(GoalEnvBase):
         check_kwargs: dict[str, Any] | None = None,
         targets: Sequence[str] | None = None,
     ) -> None:
-        self.reward_name = rewards.check_reward_name(reward)
+        self.reward_name = check_env_reward("stacking", reward)
         self.pool: tuple[Target, ...] = select_targets(target_pool(n_blocks), targets)
         super().__init__(batch_size, seed)
         self.n_blocks, self.grid_size = n_blocks, (int(grid_size[0]), int(grid_size[1]))

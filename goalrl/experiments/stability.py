@@ -105,12 +105,12 @@ def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
     index was rebuilt); the recipes report the per-group counts they actually found.
     """
     from goalrl.experiments.stability_data import generate_dataset
-    from goalrl.vision.data import INDEX_NAME
+    from goalrl.towers.layout import index_path
 
     if args.data is not None:
         return args.data
     out = args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}"
-    index = out / INDEX_NAME
+    index = index_path(out)
     if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
         return out
     generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers)
@@ -214,7 +214,7 @@ def percent(x: float) -> float:
 
 def recipe_config(args: argparse.Namespace, scale: Scale, data: Path) -> dict[str, Any]:
     """The provenance block stored with a recipe's results (with the scenes actually found)."""
-    from goalrl.vision.data import read_index
+    from goalrl.towers.layout import read_index
 
     found: dict[str, dict[str, int]] = {}
     for row in read_index(data):

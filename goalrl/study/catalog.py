@@ -14,7 +14,6 @@ The HTTP app is in ``study_app.py``, the report in ``study_report.py``, the CLI 
 from __future__ import annotations
 
 import hashlib
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from goalrl.study.store import RatingStore, StudyInputError
+from goalrl.towers.layout import ID_PATTERN, image_path, index_path, read_index, select_rows
 
 PER_GROUP = 6
 CHOICES: dict[int, str] = {
@@ -32,9 +32,7 @@ CHOICES: dict[int, str] = {
     4: "Probably stable",
     5: "Definitely stable",
 }
-ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 SUBJECT_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.@-]{0,63}$")
-_ROW_KEYS = ("file_name", "id", "group", "split", "stable")
 
 __all__ = ["CHOICES", "PER_GROUP", "Catalog", "StudyImage", "Study", "StudyInputError",
            "subject_sample", "check_subject"]
@@ -52,7 +50,7 @@ class StudyImage:
 
 
 class Catalog:
-    """The test split of a dataset folder (``DIR/images/metadata.jsonl``), keyed by image id."""
+    """The test split of a dataset folder (``goalrl.towers.layout.read_index``), keyed by image id."""
 
     def __init__(self, root: Path, images: dict[str, StudyImage]) -> None:
         self.root = root
@@ -60,21 +58,14 @@ class Catalog:
 
     @classmethod
     def load(cls, data_dir: Path | str) -> Catalog:
-        """Read the test rows of ``data_dir``; raise on a missing folder or a malformed row."""
+        """Read the test rows of ``data_dir``; raise on a missing folder, a malformed row or a
+        missing image file."""
         root = Path(data_dir)
         if not root.is_dir():
             raise FileNotFoundError(f"dataset folder not found: {root}")
-        meta = root / "images" / "metadata.jsonl"
-        if not meta.is_file():
-            raise FileNotFoundError(f"{meta} not found: {root} is not a goalrl dataset")
-        images: dict[str, StudyImage] = {}
-        for lineno, line in enumerate(meta.read_text().splitlines(), start=1):
-            if line.strip():
-                image = _parse_row(line, f"{meta}:{lineno}", root / "images")
-                if image is not None:
-                    images[image.id] = image
+        images = {str(r["id"]): _study_image(root, r) for r in select_rows(read_index(root), "test")}
         if not images:
-            raise ValueError(f"{meta} has no test-split images")
+            raise ValueError(f"{index_path(root)} has no test-split images")
         return cls(root, images)
 
     def groups(self) -> list[str]:
@@ -93,26 +84,13 @@ class Catalog:
         return image
 
 
-def _parse_row(line: str, where: str, images_dir: Path) -> StudyImage | None:
-    """One metadata row -> StudyImage (None for rows outside the test split)."""
-    try:
-        row = json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{where}: not valid JSON ({exc.msg})") from None
-    if not isinstance(row, dict) or any(k not in row for k in _ROW_KEYS):
-        raise ValueError(f"{where}: a row needs the keys {', '.join(_ROW_KEYS)}")
-    if row["split"] != "test":
-        return None
-    image_id, file_name = str(row["id"]), str(row["file_name"])
-    if not ID_PATTERN.match(image_id):
-        raise ValueError(f"{where}: bad image id {image_id!r}")
-    path = (images_dir / file_name).resolve()
-    if path.parent != images_dir.resolve():
-        raise ValueError(f"{where}: file_name {file_name!r} is outside {images_dir}")
+def _study_image(root: Path, row: dict[str, Any]) -> StudyImage:
+    """One test row -> StudyImage; FileNotFoundError if its RGB file is missing."""
+    path = image_path(root, row)
     if not path.is_file():
-        raise FileNotFoundError(f"{where}: image file {path} not found")
-    mask = images_dir.parent / "masks" / f"{image_id}.png"
-    return StudyImage(image_id, str(row["group"]), bool(row["stable"]), path, mask)
+        raise FileNotFoundError(f"{index_path(root)}: image file {path} of {row['id']!r} not found")
+    return StudyImage(str(row["id"]), str(row["group"]), bool(row["stable"]), path,
+                      image_path(root, row, mask=True))
 
 
 def check_subject(subject: object) -> str:

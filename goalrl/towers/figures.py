@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import io
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from PIL import Image
 
 from goalrl.core.io import atomic_write_bytes
+from goalrl.towers.layout import image_path, load_image, read_index
 
 STABLE_COLOUR = "#1a7f37"
 UNSTABLE_COLOUR = "#c62828"
@@ -41,7 +40,7 @@ def contact_sheet(data_dir: str | Path, out_png: str | Path, n: int = 16) -> Pat
     if n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
     root = Path(data_dir)
-    rows = _read_rows(root)
+    rows = read_index(root)
     chosen = pick_rows(rows, n)
     cols = math.ceil(math.sqrt(len(chosen)))
     lines = math.ceil(len(chosen) / cols)
@@ -61,15 +60,8 @@ def contact_sheet(data_dir: str | Path, out_png: str | Path, n: int = 16) -> Pat
 
 
 def _tile(ax: Any, root: Path, row: dict[str, Any]) -> None:
-    with Image.open(root / "images" / row["file_name"]) as img:
-        ax.imshow(np.asarray(img.convert("RGB")))
+    ax.imshow(load_image(image_path(root, row), None, mask=False).transpose(1, 2, 0))
     label = "stable" if row["stable"] else "unstable"
     colour = STABLE_COLOUR if row["stable"] else UNSTABLE_COLOUR
     ax.set_title(f"{row['group']}\n{label}", fontsize=8, color=colour)
 
-
-def _read_rows(root: Path) -> list[dict[str, Any]]:
-    index = root / "images" / "metadata.jsonl"
-    if not index.is_file():
-        raise FileNotFoundError(f"no tower dataset at {root}: {index} is missing")
-    return [json.loads(line) for line in index.read_text().splitlines() if line.strip()]

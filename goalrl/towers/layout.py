@@ -1,11 +1,32 @@
-"""A tower dataset's provenance: metadata.json, folder checks, canonical JSON, summary, digest."""
+"""The one module that knows a tower dataset on disk: names, index, splits, image files, provenance.
+
+Layout (DESIGN.md, "Dataset on disk"; docs/dataset.md has the full schema)::
+
+    DIR/metadata.json          schema version, generator config, seed, label definition, version
+    DIR/images/<id>.png        RGB before simulation
+    DIR/masks/<id>.png         foreground mask (255 on blocks)
+    DIR/after/<id>.png         frame after simulation, same camera
+    DIR/images/metadata.jsonl  the index: one row per scene (``file_name``, ``id``, ``group``,
+                               ``split``, ``stable``, ...), loadable by Hugging Face ``imagefolder``
+    DIR/records/<id>.json      the row of each finished scene (what resuming reads)
+    DIR/summary.json           per group: scenes, stable count, natural stable rate, attempts
+
+Readers go through ``read_index`` (validated rows), ``select_rows`` (the split selection),
+``image_path`` / ``after_path`` and ``load_image`` (the one image preprocessing: training, eval,
+prediction, CAM/flow, the study and placement see the same pixels). The writer goes through
+``prepare_folder``, ``png_path``, ``record_path`` and ``write_index``.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_text
@@ -13,13 +34,133 @@ from goalrl.towers.jobs import GenerateConfig
 
 SCHEMA_VERSION = 1
 METADATA_NAME = "metadata.json"
-SUBFOLDERS = ("images", "masks", "after", "records")
+SUMMARY_NAME = "summary.json"
+IMAGES, MASKS, AFTER, RECORDS = "images", "masks", "after", "records"
+IMAGE_FOLDERS = (IMAGES, MASKS, AFTER)  # one <id>.png per scene in each
+SUBFOLDERS = (*IMAGE_FOLDERS, RECORDS)
+INDEX_NAME = f"{IMAGES}/metadata.jsonl"
+SPLITS = ("train", "test")
+ROW_KEYS = ("file_name", "id", "group", "split", "stable")  # what every reader relies on
+ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")  # a scene id is a safe file stem
 LABEL_DEFINITION = (
     "simulate `seconds` at `hz` with gravity and friction; stable (label 1) iff no block centre "
     "moved more than tau between t = 0 and the end (the paper's S, negated); tau is {tau} x the "
     "scene's smallest block dimension (per-row 'tau', m); the backend may stop early once the "
     "label is certain (per-row 'stop_reason')"
 )
+
+
+# --- files -----------------------------------------------------------------------------------
+
+
+def index_path(root: str | Path) -> Path:
+    """``DIR/images/metadata.jsonl``."""
+    return Path(root) / INDEX_NAME
+
+
+def png_path(root: str | Path, folder: str, scene_id: str) -> Path:
+    """``DIR/<folder>/<id>.png`` for ``folder`` in ``IMAGE_FOLDERS``."""
+    return Path(root) / folder / f"{scene_id}.png"
+
+
+def record_path(root: str | Path, scene_id: str) -> Path:
+    """``DIR/records/<id>.json``: the row of a finished scene."""
+    return Path(root) / RECORDS / f"{scene_id}.json"
+
+
+def image_path(root: str | Path, row: dict[str, Any], mask: bool = False) -> Path:
+    """A row's RGB image (``images/<file_name>``) or, ``mask=True``, its mask (``masks/<id>.png``)."""
+    if mask:
+        return png_path(root, MASKS, str(row["id"]))
+    return Path(root) / IMAGES / str(row["file_name"])
+
+
+def after_path(root: str | Path, row: dict[str, Any]) -> Path:
+    """A row's frame after simulation (``after/<id>.png``)."""
+    return png_path(root, AFTER, str(row["id"]))
+
+
+# --- the index -------------------------------------------------------------------------------
+
+
+def read_index(root: str | Path) -> list[dict[str, Any]]:
+    """The rows of ``DIR/images/metadata.jsonl``, in file order (blank lines skipped).
+
+    FileNotFoundError naming a missing index; ValueError naming the file and the 1-based line of
+    a row that is not JSON, lacks one of ``ROW_KEYS``, has an unsafe id, or a ``file_name``
+    outside ``images/``.
+    """
+    index = index_path(root)
+    if not index.is_file():
+        raise FileNotFoundError(_missing(root, index))
+    with index.open() as fh:
+        return [_parse_row(line, f"{index}:{n}") for n, line in enumerate(fh, start=1) if line.strip()]
+
+
+def _missing(root: str | Path, path: Path) -> str:
+    return f"no dataset at {root}: {path} is missing (this folder is not a goalrl dataset)"
+
+
+def _parse_row(line: str, where: str) -> dict[str, Any]:
+    try:
+        row = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not valid JSON ({exc.msg})") from None
+    if not isinstance(row, dict) or any(k not in row for k in ROW_KEYS):
+        raise ValueError(f"{where}: a row needs the keys {', '.join(ROW_KEYS)}")
+    if not ID_PATTERN.match(str(row["id"])):
+        raise ValueError(f"{where}: bad image id {str(row['id'])!r}")
+    if Path(str(row["file_name"])).name != row["file_name"] or row["file_name"] in ("", ".", ".."):
+        raise ValueError(f"{where}: file_name {row['file_name']!r} is outside {IMAGES}/")
+    return row
+
+
+def write_index(root: str | Path, rows: Sequence[dict[str, Any]]) -> None:
+    """Write ``DIR/images/metadata.jsonl`` atomically: one canonical JSON row per line."""
+    atomic_write_text(index_path(root), "".join(dumps(r) + "\n" for r in rows))
+
+
+def select_rows(
+    rows: list[dict[str, Any]], split: str, groups: Sequence[str] | None = None
+) -> list[dict[str, Any]]:
+    """Rows of ``split`` ("train" | "test") whose group is in ``groups`` (None = all), in order.
+
+    ValueError for another split or a group the rows do not hold.
+    """
+    if split not in SPLITS:
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    present = set(row["group"] for row in rows)
+    if groups is not None:
+        missing = [g for g in groups if g not in present]
+        if missing:
+            raise ValueError(f"groups not in dataset: {missing}; present: {sorted(present)}")
+    wanted = set(groups) if groups is not None else present
+    return [r for r in rows if r["split"] == split and r["group"] in wanted]
+
+
+# --- images ----------------------------------------------------------------------------------
+
+
+def load_image(path: str | Path, size: int | None, mask: bool) -> np.ndarray:
+    """One PNG as uint8 ``[C, H, W]`` (C = 1 for a mask, as one grey channel, else 3 RGB).
+
+    ``size``: resized to ``size`` x ``size`` with PIL's (antialiased) bilinear filter, masks too
+    (what every published result was trained and evaluated with); None keeps the file's size.
+    """
+    from PIL import Image
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"image not found: {path}")
+    with Image.open(path) as raw:
+        img = raw.convert("L" if mask else "RGB")
+    if size is not None and img.size != (size, size):
+        img = img.resize((size, size), Image.Resampling.BILINEAR)
+    arr = np.array(img, dtype=np.uint8)
+    return arr[None] if mask else arr.transpose(2, 0, 1).copy()
+
+
+# --- provenance: metadata.json, records, summary, digest ------------------------------------
 
 
 def dumps(obj: Any) -> str:
@@ -39,6 +180,21 @@ def metadata(config: GenerateConfig) -> dict[str, Any]:
         "balance": "natural rate" if config.natural_rate else "even index stable, odd unstable",
         "split": "fixed 50/50 per group from the seed (stratified by designated label)",
     }
+
+
+def read_metadata(root: str | Path) -> dict[str, Any]:
+    """``DIR/metadata.json`` as a dict; FileNotFoundError naming a missing file."""
+    path = Path(root) / METADATA_NAME
+    if not path.is_file():
+        raise FileNotFoundError(_missing(root, path))
+    result: dict[str, Any] = json.loads(path.read_text())
+    return result
+
+
+def read_record(root: str | Path, scene_id: str) -> dict[str, Any]:
+    """The row of a finished scene, from ``DIR/records/<id>.json``."""
+    result: dict[str, Any] = json.loads(record_path(root, scene_id).read_text())
+    return result
 
 
 def config_from(meta: dict[str, Any]) -> GenerateConfig:
@@ -83,7 +239,7 @@ def prepare_folder(root: Path, config: GenerateConfig) -> None:
         raise ValueError(f"{root} exists and is not a folder")
     meta_path = root / METADATA_NAME
     if meta_path.is_file():
-        _check_same(root, json.loads(meta_path.read_text()), want)
+        _check_same(root, read_metadata(root), want)
     elif root.is_dir() and any(p for p in root.iterdir() if not _is_temporary(p)):
         raise ValueError(f"{root} is not empty and holds no goalrl dataset (no {METADATA_NAME})")
     remove_temporaries(root)

@@ -1,20 +1,14 @@
 """Write tower datasets: parallel (process pool or Ray), resumable, byte-for-byte deterministic.
 
-Layout (DESIGN.md, "Dataset on disk"; docs/dataset.md has the full schema)::
-
-    DIR/metadata.json          schema version, generator config, seed, label definition, version
-    DIR/images/<id>.png        RGB before simulation
-    DIR/masks/<id>.png         foreground mask (255 on blocks)
-    DIR/after/<id>.png         frame after simulation, same camera
-    DIR/images/metadata.jsonl  one row per scene, sorted by (group order, index)
-    DIR/records/<id>.json      the row of each finished scene (what resuming reads)
-    DIR/summary.json           per group: scenes, stable count, natural stable rate, attempts
+The layout on disk (folders, file names, index) belongs to ``goalrl.towers.layout``; the index
+rows are sorted by (group order, index).
 
 Resuming: every file is written to a temporary name and renamed; a scene counts as finished once
 its record exists, and its record is written after its three images. Starting again with the same
 command removes leftover temporaries, skips finished scenes and rebuilds metadata.jsonl from the
 records, so a run killed at any moment (kill -9 included) completes with no duplicate or corrupt
-row. The torch reader is ``goalrl.vision.tower_dataset.TowerDataset`` (re-exported here).
+row. Readers: ``goalrl.towers.layout`` (index, splits, image files, ``load_image``) and
+``goalrl.vision.data.load_split`` (a split as tensors).
 """
 
 from __future__ import annotations
@@ -24,26 +18,20 @@ import os
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
-from goalrl.towers import layout as dataset_meta
+from goalrl.towers import layout
 from goalrl.towers.executors import EXECUTORS, Job, run_jobs
 from goalrl.towers.jobs import GenerateConfig, SceneOutput, designated_label, scene_id
 
-if TYPE_CHECKING:
-    from goalrl.vision.tower_dataset import TowerDataset
-
 SPLIT_STREAM = 2**32 - 1  # third entropy word of the split generator (scene indices stay below)
 MAX_PER_GROUP = 1_000_000
-FOLDERS = ("images", "masks", "after", "records")
 
-__all__ = [
-    "GenerateConfig", "GenerateReport", "generate", "index_finished", "split_of", "TowerDataset",
-]
+__all__ = ["GenerateConfig", "GenerateReport", "generate", "index_finished", "split_of"]
 
 
 @dataclass(frozen=True)
@@ -100,7 +88,7 @@ def generate(
     """
     workers = _check_run(config, workers, executor)
     root = Path(out)
-    dataset_meta.prepare_folder(root, config)
+    layout.prepare_folder(root, config)
     jobs = plan(config)
     todo = [job for job in jobs if not _finished(root, scene_id(job[0], job[1]))]
     todo.sort(key=lambda job: job[1])  # index-major: every group grows evenly (stable sort)
@@ -150,7 +138,7 @@ def _check_backend(config: GenerateConfig) -> None:
 
 
 def _finished(root: Path, sid: str) -> bool:
-    files = [root / "records" / f"{sid}.json"] + [root / d / f"{sid}.png" for d in FOLDERS[:3]]
+    files = [layout.record_path(root, sid)] + [layout.png_path(root, d, sid) for d in layout.IMAGE_FOLDERS]
     return all(f.is_file() for f in files)
 
 
@@ -177,10 +165,10 @@ def _write_scene(root: Path, output: SceneOutput) -> float:
 
     t0 = time.perf_counter()
     sid = output.row["id"]
-    atomic_write_bytes(root / "images" / f"{sid}.png", output.image_png)
-    atomic_write_bytes(root / "masks" / f"{sid}.png", output.mask_png)
-    atomic_write_bytes(root / "after" / f"{sid}.png", output.after_png)
-    atomic_write_text(root / "records" / f"{sid}.json", dataset_meta.dumps(output.row))
+    atomic_write_bytes(layout.png_path(root, layout.IMAGES, sid), output.image_png)
+    atomic_write_bytes(layout.png_path(root, layout.MASKS, sid), output.mask_png)
+    atomic_write_bytes(layout.png_path(root, layout.AFTER, sid), output.after_png)
+    atomic_write_text(layout.record_path(root, sid), layout.dumps(output.row))
     return time.perf_counter() - t0
 
 
@@ -190,31 +178,18 @@ def index_finished(out: str | os.PathLike[str]) -> int:
     The next ``generate`` with the same configuration completes the dataset as usual.
     """
     root = Path(out)
-    meta_path = root / dataset_meta.METADATA_NAME
-    if not meta_path.is_file():
-        raise FileNotFoundError(f"no tower dataset at {root}: {meta_path} is missing")
-    config = dataset_meta.config_from(json.loads(meta_path.read_text()))
+    config = layout.config_from(layout.read_metadata(root))
     done = [j for j in plan(config) if _finished(root, scene_id(j[0], j[1]))]
-    rows = [json.loads((root / "records" / f"{scene_id(g, i)}.json").read_text()) for g, i, _ in done]
-    atomic_write_text(root / "images" / "metadata.jsonl", "".join(dataset_meta.dumps(r) + "\n" for r in rows))
+    rows = [layout.read_record(root, scene_id(g, i)) for g, i, _ in done]
+    layout.write_index(root, rows)
     return len(rows)
 
 
 def _finalize(root: Path, config: GenerateConfig, jobs: list[Job]) -> dict[str, Any]:
     """Rebuild images/metadata.jsonl from the records (file order) and write summary.json."""
-    rows = [
-        json.loads((root / "records" / f"{scene_id(g, i)}.json").read_text()) for g, i, _ in jobs
-    ]
-    atomic_write_text(root / "images" / "metadata.jsonl", "".join(dataset_meta.dumps(r) + "\n" for r in rows))
-    summary = dataset_meta.summarize(config, rows, __version__)
-    atomic_write_text(root / "summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    rows = [layout.read_record(root, scene_id(g, i)) for g, i, _ in jobs]
+    layout.write_index(root, rows)
+    summary = layout.summarize(config, rows, __version__)
+    atomic_write_text(root / layout.SUMMARY_NAME, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
-
-def __getattr__(name: str) -> Any:
-    # The torch reader is imported lazily: writing a dataset does not need torch.
-    if name == "TowerDataset":
-        from goalrl.vision.tower_dataset import TowerDataset
-
-        return TowerDataset
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -23,8 +23,8 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from goalrl.towers.layout import after_path, image_path, load_image, read_index, select_rows
 from goalrl.vision.cam import class_activation_maps
-from goalrl.vision.data import image_path, load_image, read_index, select_rows
 from goalrl.vision.flow import agreement, centre_prior, flow_magnitude, summarize
 from goalrl.vision.predict import LoadedModel, predict_proba
 
@@ -81,7 +81,7 @@ def analyze(
         raise ValueError(f"need at least 2 unstable test scenes in {data_dir}, found {len(rows)}")
     cams, flows, befores, masks, probs = [], [], [], [], []
     for row in tqdm(rows, desc="cam/flow", disable=not progress):
-        before, after, mask = _frames(data_dir, row, analysis_size)
+        before, after, mask = load_frames(data_dir, row, analysis_size)
         cam, p = _cam(loaded, data_dir, row, analysis_size)
         cams.append(cam)
         flows.append(flow_magnitude(before, after, method=flow_method))
@@ -94,10 +94,11 @@ def analyze(
                          np.asarray(probs), scores, examples)
 
 
-def _frames(data_dir: Path, row: dict, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Before and after RGB frames ``[S, S, 3]`` and the foreground mask ``[S, S]``, uint8."""
+def load_frames(data_dir: Path, row: dict, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Before and after RGB frames ``[S, S, 3]`` and the foreground mask ``[S, S]``, uint8, as
+    ``goalrl.towers.layout.load_image`` reads them at ``size`` px (the training preprocessing)."""
     before = load_image(image_path(data_dir, row, mask=False), size, mask=False).transpose(1, 2, 0)
-    after = load_image(data_dir / "after" / f"{row['id']}.png", size, mask=False).transpose(1, 2, 0)
+    after = load_image(after_path(data_dir, row), size, mask=False).transpose(1, 2, 0)
     mask = load_image(image_path(data_dir, row, mask=True), size, mask=True)[0]
     return np.ascontiguousarray(before), np.ascontiguousarray(after), mask
 

@@ -20,7 +20,8 @@ from torch import Tensor
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_text
-from goalrl.vision.data import TensorSplit, load_image, load_split
+from goalrl.towers.layout import load_image
+from goalrl.vision.data import TensorSplit, load_split
 from goalrl.vision.models import STABLE, GAPClassifier, make_model
 
 CHECKPOINT_NAME = "model.pt"
