@@ -62,3 +62,40 @@ def test_set_threads_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> N
 def test_provenance_names_the_code() -> None:
     p = provenance()
     assert {"goalrl_version", "python", "platform", "argv", "time_utc"} <= set(p)
+
+
+def test_rollout_recording_reads_back_under_the_named_entities(tmp_path: Path) -> None:
+    from tensordict import TensorDict
+
+    from goalrl.core.recording import (
+        EPISODE_END,
+        GOAL,
+        MOVING,
+        Q_PREFIX,
+        REWARD,
+        STATE,
+        child,
+        entity_rows,
+        record_rollout,
+        summarize_recording,
+    )
+
+    t = 3
+    obs = torch.zeros(1, t, 4, 4)
+    obs[0, :, 0, 1] = 1.0  # the moving block
+    done = torch.tensor([False, True, False]).reshape(1, t, 1)
+    rollout = TensorDict({
+        "observation": obs, "achieved_goal": torch.zeros(1, t, 4, 4),
+        "desired_goal": torch.ones(1, t, 4, 4), "action_value": torch.rand(1, t, 2),
+        "next": {"reward": torch.ones(1, t, 1), "done": done, "is_success": done.clone()},
+    }, batch_size=[1, t])
+    counts = record_rollout(tmp_path / "r.rrd", rollout, title="t", action_names=["L", "R"])
+    assert counts == {"episodes": 1, "steps": 2, "successes": 1}
+    summary = summarize_recording(tmp_path / "r.rrd")
+    assert (summary["episodes"], summary["steps"], summary["successes"]) == (1, 2, 1)
+    rows = entity_rows(tmp_path / "r.rrd")
+    for entity in (STATE, GOAL, MOVING, REWARD, child(Q_PREFIX, "L"), child(Q_PREFIX, "R")):
+        assert rows[entity] == 2, entity
+    assert rows[EPISODE_END] == 1
+    with pytest.raises(FileNotFoundError, match="no recording at"):
+        entity_rows(tmp_path / "none.rrd")

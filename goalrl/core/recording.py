@@ -1,10 +1,14 @@
-"""rerun recordings: the one place that knows goalrl's entity paths.
+"""rerun recordings: the one place that knows goalrl's entity paths, timelines and app ids.
 
-RL test episodes live on the ``step`` timeline (one row per env step, episodes one after another):
+Every module that logs to rerun uses the constants below (no entity path is spelled elsewhere).
+
+RL test episodes (``record_rollout``, app ``goalrl-rl``) live on the ``step`` timeline, one row per
+env step, episodes one after another:
 
 ==========================  ==============  =================================================
 entity                      archetype       content
 ==========================  ==============  =================================================
+``rl/title``                TextDocument    what was recorded (static)
 ``rl/state``                Image           state grid (uint8 0/255, H x W)
 ``rl/goal``                 Image           desired goal grid
 ``rl/moving_block``         Boxes2D         bounding box of the moving block (or the agent)
@@ -13,25 +17,75 @@ entity                      archetype       content
 ``rl/episode_end``          TextLog         ``episode K: success|failure after N steps``
 ==========================  ==============  =================================================
 
-``summarize_recording(path)`` reads a file back (episodes, steps, successes) without a viewer.
+Baxter executions (``goalrl.robot.recording``, app ``goalrl-robot``) live on the ``robot_step``
+timeline, one row per executed step, runs one after another; ``sim_time`` carries simulated seconds:
+
+==========================  ==============  =================================================
+``robot/title``             TextDocument    what was recorded (static)
+``robot/camera``            Image           RGB frame of the fixed camera (steps that have one)
+``robot/joints/<name>``     Scalars         angle of each right-arm joint (rad)
+``robot/gripper``           Points3D        the ``right_gripper`` frame's position (m, world)
+``robot/blocks``            Boxes3D         every block: centre, half sizes, orientation
+``robot/event``             TextLog         ``run K block B: spawn|move|release|checked``
+==========================  ==============  =================================================
+
+Stability predictions (``goalrl.vision.cam.record_predictions``, app ``goalrl-vision-eval``) live on
+the ``step`` timeline, one row per test image:
+
+==========================  ==============  =================================================
+``vision/image``            Image           the test image (RGB, or the mask repeated)
+``vision/cam``              Image           unstable-class CAM overlaid on the image
+``vision/p_stable``         Scalars         the model's P(stable)
+``vision/label``            TextLog         ``<id> <group>: stable|unstable, P(stable)=p``
+==========================  ==============  =================================================
+
+``summarize_recording(path)`` reads a file back (episodes, steps, successes) and
+``entity_rows(path)`` counts rows per entity, both without a viewer.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tensordict import TensorDictBase
 
-STEP_TIMELINES = ("step", "robot_step")  # sequence timelines counted as steps
+# timelines
+STEP = "step"  # RL env steps; vision test images
+ROBOT_STEP = "robot_step"  # executed Baxter steps
+SIM_TIME = "sim_time"  # simulated seconds of a Baxter run
+STEP_TIMELINES = (STEP, ROBOT_STEP)  # sequence timelines counted as steps
+
+# application ids
+RL_APP, ROBOT_APP, VISION_APP = "goalrl-rl", "goalrl-robot", "goalrl-vision-eval"
+
+# RL test episodes
+RL_TITLE = "rl/title"
 STATE, GOAL, MOVING, REWARD, EPISODE_END = (
     "rl/state", "rl/goal", "rl/moving_block", "rl/reward", "rl/episode_end",
 )
-Q_PREFIX = "rl/q"
+Q_PREFIX = "rl/q"  # + "/<action name>"
+
+# Baxter
+ROBOT_TITLE = "robot/title"
+ROBOT_CAMERA, ROBOT_JOINTS, ROBOT_GRIPPER, ROBOT_BLOCKS, ROBOT_EVENT = (
+    "robot/camera", "robot/joints", "robot/gripper", "robot/blocks", "robot/event",
+)  # ROBOT_JOINTS + "/<joint name>"
+
+# stability predictions
+VISION_IMAGE, VISION_CAM, VISION_P_STABLE, VISION_LABEL = (
+    "vision/image", "vision/cam", "vision/p_stable", "vision/label",
+)
+
 _END_RE = re.compile(r"episode (\d+): (success|failure) after (\d+) steps")
+
+
+def child(parent: str, name: str) -> str:
+    """The entity ``parent/name`` (one Q value per action, one scalar per joint)."""
+    return f"{parent}/{name}"
 
 
 def moving_cells(observation: np.ndarray, achieved: np.ndarray) -> np.ndarray:
@@ -54,7 +108,7 @@ def record_rollout(
     path: str | Path,
     rollout: TensorDictBase,
     *,
-    app_id: str = "goalrl-rl",
+    app_id: str = RL_APP,
     title: str = "",
     action_names: Sequence[str] | None = None,
     max_envs: int = 4,
@@ -69,7 +123,7 @@ def record_rollout(
     rec = rr.RecordingStream(app_id)
     rec.save(str(path))
     if title:
-        rec.log("rl/title", rr.TextDocument(title), static=True)
+        rec.log(RL_TITLE, rr.TextDocument(title), static=True)
     counts = {"episodes": 0, "steps": 0, "successes": 0}
     for env in range(min(max_envs, int(rollout.batch_size[0]))):
         _record_env(rec, rollout[env], counts, action_names)
@@ -96,7 +150,7 @@ def _record_env(rec: Any, traj: TensorDictBase, counts: dict[str, int], names: S
 def _log_step(rec: Any, step: int, td: TensorDictBase, names: Sequence[str] | None) -> None:
     import rerun as rr
 
-    rec.set_time("step", sequence=step)
+    rec.set_time(STEP, sequence=step)
     obs, achieved = td.get("observation").numpy(), td.get("achieved_goal").numpy()
     rec.log(STATE, rr.Image((obs > 0).astype(np.uint8) * 255))
     rec.log(GOAL, rr.Image((td.get("desired_goal").numpy() > 0).astype(np.uint8) * 255))
@@ -106,7 +160,7 @@ def _log_step(rec: Any, step: int, td: TensorDictBase, names: Sequence[str] | No
     q = td.get("action_value").numpy()
     for a, value in enumerate(q):
         label = names[a] if names else str(a)
-        rec.log(f"{Q_PREFIX}/{label}", rr.Scalars(float(value)))
+        rec.log(child(Q_PREFIX, label), rr.Scalars(float(value)))
     rec.log(REWARD, rr.Scalars(float(td.get(("next", "reward")).reshape(-1)[0])))
 
 
@@ -122,14 +176,10 @@ def _log_end(rec: Any, counts: dict[str, int], td: TensorDictBase, length: int) 
 
 def summarize_recording(path: str | Path) -> dict[str, Any]:
     """Read an .rrd back: ``{"episodes", "successes", "steps", "entities"}`` (no viewer needed)."""
-    import rerun as rr
-
-    if not Path(path).is_file():
-        raise FileNotFoundError(f"no recording at {path}")
     steps: set[tuple[str, int]] = set()
     entities: set[str] = set()
     ends: list[tuple[int, str, int]] = []
-    for chunk in rr.chunk.RrdReader(str(path)).stream():
+    for chunk in _chunks(path):
         entities.add(chunk.entity_path)
         batch = chunk.to_record_batch()
         names = batch.schema.names
@@ -144,6 +194,24 @@ def summarize_recording(path: str | Path) -> dict[str, Any]:
         "steps": len(steps),
         "entities": sorted(entities),
     }
+
+
+def entity_rows(path: str | Path) -> dict[str, int]:
+    """Rows per entity path (no leading ``/``) of an .rrd file (no viewer needed)."""
+    counts: dict[str, int] = {}
+    for chunk in _chunks(path):
+        entity = chunk.entity_path.strip("/")
+        counts[entity] = counts.get(entity, 0) + chunk.to_record_batch().num_rows
+    return counts
+
+
+def _chunks(path: str | Path) -> Iterator[Any]:
+    """The chunks of an .rrd file; FileNotFoundError when there is none."""
+    import rerun as rr
+
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"no recording at {path}")
+    yield from rr.chunk.RrdReader(str(path)).stream()
 
 
 def _parse_ends(rows: list[Any]) -> list[tuple[int, str, int]]:

@@ -16,6 +16,14 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from goalrl.core.recording import (
+    STEP,
+    VISION_APP,
+    VISION_CAM,
+    VISION_IMAGE,
+    VISION_LABEL,
+    VISION_P_STABLE,
+)
 from goalrl.vision.data import TensorSplit
 from goalrl.vision.models import UNSTABLE, GAPClassifier
 
@@ -106,12 +114,12 @@ def record_predictions(
 ) -> None:
     """Log each test image, its unstable-class CAM and P(stable) to a rerun recording at ``path``.
 
-    Entity paths: ``vision/image``, ``vision/cam`` (heatmap overlay), ``vision/p_stable``
-    (scalar), ``vision/label`` (text); the timeline ``step`` is the test image index.
+    Entity paths: ``goalrl.core.recording.VISION_*`` (image, CAM overlay, P(stable), label text);
+    the timeline ``step`` is the test image index.
     """
     import rerun as rr
 
-    rec = rr.RecordingStream("goalrl-vision-eval")
+    rec = rr.RecordingStream(VISION_APP)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec.save(str(path))
     for start in range(0, len(split), batch_size):
@@ -126,9 +134,9 @@ def record_predictions(
 def _log_one(rec, i: int, image: np.ndarray, cam: np.ndarray, split: TensorSplit, p: float) -> None:
     import rerun as rr
 
-    rec.set_time("step", sequence=i)
-    rec.log("vision/image", rr.Image(image))
-    rec.log("vision/cam", rr.Image(overlay(image, cam)))
-    rec.log("vision/p_stable", rr.Scalars(p))
+    rec.set_time(STEP, sequence=i)
+    rec.log(VISION_IMAGE, rr.Image(image))
+    rec.log(VISION_CAM, rr.Image(overlay(image, cam)))
+    rec.log(VISION_P_STABLE, rr.Scalars(p))
     truth = "stable" if int(split.labels[i]) == 1 else "unstable"
-    rec.log("vision/label", rr.TextLog(f"{split.ids[i]} {split.groups[i]}: {truth}, P(stable)={p:.3f}"))
+    rec.log(VISION_LABEL, rr.TextLog(f"{split.ids[i]} {split.groups[i]}: {truth}, P(stable)={p:.3f}"))
