@@ -12,6 +12,7 @@ from goalrl.robot.stacking import (
     BlockPlan,
     StackingLayout,
     execute_stacking_episode,
+    flip_row,
     layout_for_grid,
     path_from_moves,
     plan_from_env,
@@ -120,3 +121,19 @@ def test_plan_from_moving_block_masks():
     assert plan.path == ((4, 3), (4, 2), (4, 1), (4, 0))
     with pytest.raises(ValueError, match="covers 0 cells"):
         plan_from_masks([np.zeros(grid, bool)])
+
+
+def test_robot_cells_are_env_placements_with_the_rows_flipped():
+    from goalrl.envs.blocks import LYING, STANDING
+
+    layout = layout_for_grid((8, 12))
+    assert layout.grid_size == (8, 12)
+    assert layout.placement("lying", (3, 0)) == (LYING, 7, 3)  # on the table: the env's last row
+    assert layout.placement("standing", (6, 1)) == (STANDING, 2, 6)
+    for orient in (LYING, STANDING):
+        assert [flip_row(orient, flip_row(orient, r, 8), 8) for r in range(8)] == list(range(8))
+    layout.check("standing", (0, 3))  # rows 3..7 of 8
+    with pytest.raises(ValueError, match="standing block at cell \\(0, 4\\) leaves the 12 x 8 grid"):
+        layout.check("standing", (0, 4))
+    with pytest.raises(ValueError, match="unknown orientation 'upright'"):
+        layout.block("upright", (0, 0))

@@ -6,7 +6,7 @@ Pipeline, one stage per function (plain data between them):
    block, the moving block's cells (bool [H, W], row 0 at the top) at every step from its spawn
    to its rest cell. A block that collapsed in the env is kept (the robot then shows the fall);
    one that collided or was still moving when the episode ended is dropped (never released).
-2. ``plans_of(rollout)``: ``baxter_stacking.plan_from_masks`` per block -> ``BlockPlan`` list.
+2. ``plans_of(rollout)``: ``goalrl.robot.stacking.plan_from_masks`` per block -> ``BlockPlan`` list.
 3. ``execute_plans(plans, grid_size)``: a fresh ``BaxterSim`` builds them on the grid laid out by
    ``layout_for_grid`` (3 cm cells) and simulates 2 s of physics (``EpisodeResult``).
 4. ``run_robot_episode`` chains 1-3 into a ``RobotEpisode``; ``record_episode`` writes it to rerun.
@@ -31,6 +31,7 @@ from goalrl.robot.recording import record_robot
 from goalrl.robot.sim import BaxterSim
 from goalrl.robot.stacking import (
     CELL,
+    MOVES,
     BlockPlan,
     EpisodeResult,
     execute_stacking_episode,
@@ -203,9 +204,9 @@ def _background(env: TargetStackingEnv) -> np.ndarray:
 
 
 def _shift(mask: np.ndarray, action: int) -> np.ndarray:
-    """The block's cells after ``action`` (a move that stayed in the grid)."""
-    dr, dc = {LEFT: (0, -1), RIGHT: (0, 1), DOWN: (1, 0)}[action]
-    return np.roll(mask, (dr, dc), axis=(0, 1))
+    """The block's cells (row 0 at the top) after ``action`` (a move that stayed in the grid)."""
+    dc, dr = MOVES[{LEFT: "left", RIGHT: "right", DOWN: "down"}[action]]  # dr counts up
+    return np.roll(mask, (-dr, dc), axis=(0, 1))
 
 
 def _released(masks: list[np.ndarray], background: np.ndarray, nxt: TensorDictBase) -> bool:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from goalrl.backends.base import DEFAULT_SECONDS
 from goalrl.robot.sim import HZ, BaxterSim
 
 RETREAT = 0.05  # m: lift of the empty gripper after a release
@@ -20,7 +21,7 @@ DESCENT_STEP = 0.0005  # m: lowering increment while looking for contact before 
 DESCENT_MAX = 0.005  # m: lower at most this far below the intended pose
 CONTACT_DISTANCE = 1e-4  # m: a contact point at most this far apart counts as touching
 RELEASE_SETTLE = 0.2  # s: simulated after each release before the gripper retreats
-CHECK_SECONDS = 2.0  # s: the paper's stability simulation
+CHECK_SECONDS = DEFAULT_SECONDS  # s: the paper's stability simulation
 
 Logger = Callable[[str, int], None]  # (event, waypoint index) -> None; called after each step
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from goalrl.backends.base import DEFAULT_HZ
 from goalrl.backends.pybullet3d import LATERAL_FRICTION, add_block, configure, read_poses
 from goalrl.robot.ik import ArmIK
 from goalrl.scene import Block
@@ -37,7 +38,7 @@ ROBOT_YAW = -math.pi / 2  # rad: the robot faces world -y
 ROBOT_BASE_POSITION = (-WORK_CENTER_LATERAL, WORK_DEPTH, TABLE_BELOW_BASE)  # m, world
 TABLE_HALF_EXTENTS = (0.6, 0.3, 0.36)  # m: half sizes of the table box (x, y, z)
 TABLE_CENTER = (0.0, -0.1, -0.36)  # m: its top face is z = 0, its back edge clears the pedestal
-HZ = 1000  # Hz: the simulation rate (the stability label's rate)
+HZ = DEFAULT_HZ  # Hz: the simulation rate (the stability label's rate)
 JOINT_FORCE = 300.0  # N m: the motors' maximum torque (holds the arm and a block against gravity)
 POSITION_GAIN = 0.1  # pybullet position-control gain (1/step)
 JOINT_TOLERANCE = 1e-3  # rad: the last waypoint is reached when every arm joint is this close

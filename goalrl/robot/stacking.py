@@ -1,10 +1,15 @@
 """Baxter executes a target-stacking episode: grasp each spawned block, follow the agent's moves, release.
 
-Grid (the target-stacking state): a vertical plane of ``columns`` x ``rows`` square cells of side
-``cell`` m standing on the table in the work plane y = 0 in front of the robot, centred on x = 0.
-A cell is ``(col, row)``: col 0 is the left-most column (smallest x), row 0 the lowest row (on
-the table). A block lies (5 cells wide, 1 high) or stands (1 wide, 5 high); its cell is the
-lower-left cell it covers. pybullet blocks are l:w:h = 5:2:1 in cells (depth 2 cells along y).
+Grid: the envs' grid (goalrl.envs.blocks: block extents ``BLOCK_ROWS`` / ``BLOCK_COLS``, depth
+``BLOCK_DEPTH_CELLS``, orientations ``LYING`` / ``STANDING`` named by ``ORIENT_NAMES``) laid out as a
+vertical plane of ``columns`` x ``rows`` square cells of side ``cell`` m standing on the table in the
+work plane y = 0 in front of the robot, centred on x = 0. The robot's cells are 3 cm (``CELL``), not
+the env's 5 cm, so the whole grid lies within the right arm's verified reach.
+
+The robot counts rows from the table up: a robot cell is ``(col, row)`` with col 0 the left-most
+column (smallest x) and row 0 the lowest row, naming the lower-left cell of the block. The envs
+count rows from the top and name the top-left cell; ``flip_row`` converts one into the other and
+``StackingLayout.placement`` gives the env placement ``(orient, row, col)`` of a robot cell.
 
 ``execute_stacking_episode`` spawns each block in the gripper at the first cell of its path, moves
 it cell by cell along the path by IK, lowers it until it touches the table or the structure,
@@ -19,6 +24,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from goalrl.backends._monitor import default_tau
+from goalrl.envs.blocks import (
+    BLOCK_COLS,
+    BLOCK_DEPTH_CELLS,
+    BLOCK_LENGTH_CELLS,
+    BLOCK_ROWS,
+    LYING,
+    ORIENT_NAMES,
+    STANDING,
+    Placement,
+    paint,
+)
 from goalrl.robot.primitives import (
     CHECK_SECONDS,
     StepLog,
@@ -29,15 +45,19 @@ from goalrl.robot.primitives import (
 from goalrl.robot.sim import BaxterSim
 from goalrl.scene import Block, Scene
 
-CELL = 0.03  # m: one grid cell = one block height
+CELL = 0.03  # m: one robot grid cell = one block height (the env's CELL_SIZE is out of reach)
 COLUMNS = 15  # cells across (x); 0.45 m at CELL, all within the right arm's reach
 ROWS = 10  # cells up (z); 0.30 m at CELL
-BLOCK_CELLS = {"lying": (5, 1), "standing": (1, 5)}  # (width, height) in cells
-BLOCK_DEPTH_CELLS = 2  # l:w:h = 5:2:1
-ORIENTATIONS = ("lying", "standing")  # indexed by the env's orientation code
-MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}
+MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}  # (d col, d row) in robot cells
 CLEARANCE = 0.02  # m: travel height above the grid's top when approaching a spawn cell
 PARK_HEIGHT = 0.1  # m: where the arm waits above the grid during the final check
+
+
+def flip_row(orient: int, row: int, rows: int) -> int:
+    """A block's row counted from the other end of a grid of ``rows`` rows: the env's top row
+    (row 0 at the top) <-> the robot's bottom row (row 0 on the table). Its own inverse."""
+    return rows - row - BLOCK_ROWS[orient]
+
 
 @dataclass(frozen=True)
 class StackingLayout:
@@ -48,24 +68,48 @@ class StackingLayout:
     rows: int = ROWS
 
     @property
+    def grid_size(self) -> tuple[int, int]:
+        """(H, W) cells: the envs' grid size of this layout."""
+        return self.rows, self.columns
+
+    @property
     def origin_x(self) -> float:
         """World x (m) of the grid's left edge."""
         return -self.columns * self.cell / 2
 
+    def placement(self, orientation: str, cell: tuple[int, int]) -> Placement:
+        """The env placement ``(orient, row, col)`` (top-left cell, row 0 at the top) of the block
+        of ``orientation`` whose lower-left robot cell is ``cell``."""
+        orient = orient_code(orientation)
+        col, row = cell
+        return orient, flip_row(orient, row, self.rows), col
+
     def block(self, orientation: str, cell: tuple[int, int]) -> Block:
-        """The pybullet block of ``orientation`` whose lower-left cell is ``cell``."""
-        w, h = _cells(orientation)
+        """The pybullet block of ``orientation`` whose lower-left cell is ``cell``.
+
+        Equal to ``goalrl.envs.blocks.scene_of`` of ``placement(...)`` up to float rounding (a
+        test checks it); the sum is kept in this order so executed episodes stay bit for bit.
+        """
+        orient = orient_code(orientation)
+        w, h = BLOCK_COLS[orient], BLOCK_ROWS[orient]
         col, row = cell
         center = (self.origin_x + (col + w / 2) * self.cell, 0.0, (row + h / 2) * self.cell)
         return Block(center=center, size=(w * self.cell, BLOCK_DEPTH_CELLS * self.cell, h * self.cell))
 
     def check(self, orientation: str, cell: tuple[int, int]) -> None:
-        """Raise ValueError when the block at ``cell`` leaves the grid."""
-        w, h = _cells(orientation)
-        col, row = cell
-        if col < 0 or row < 0 or col + w > self.columns or row + h > self.rows:
+        """Raise ValueError when the block at ``cell`` leaves the grid (the envs' rule)."""
+        try:
+            paint([self.placement(orientation, cell)], self.grid_size)
+        except ValueError as exc:
             raise ValueError(f"{orientation} block at cell {cell} leaves the "
-                             f"{self.columns} x {self.rows} grid")
+                             f"{self.columns} x {self.rows} grid") from exc
+
+
+def orient_code(orientation: str) -> int:
+    """The envs' orientation code (``LYING`` / ``STANDING``) of ``"lying"`` / ``"standing"``."""
+    if orientation not in ORIENT_NAMES:
+        raise ValueError(f"unknown orientation {orientation!r}; choose 'lying' or 'standing'")
+    return ORIENT_NAMES.index(orientation)
 
 
 @dataclass(frozen=True)
@@ -116,11 +160,11 @@ def layout_for_grid(grid_size: tuple[int, int], cell: float = CELL) -> StackingL
 
 def plan_from_env(orient: int, path: Sequence[tuple[int, int]],
                   grid_size: tuple[int, int]) -> BlockPlan:
-    """A BlockPlan from the env's moving-block positions: ``orient`` 0 lying / 1 standing and the
-    block's top-left ``(row, col)`` per step with row 0 at the top (goalrl.envs.blocks)."""
-    orientation = ORIENTATIONS[orient]
-    height = BLOCK_CELLS[orientation][1]
-    return BlockPlan(orientation, tuple((col, grid_size[0] - row - height) for row, col in path))
+    """A BlockPlan from the env's moving-block positions: ``orient`` (``LYING`` / ``STANDING``) and
+    the block's top-left ``(row, col)`` per step with row 0 at the top (goalrl.envs.blocks)."""
+    rows = grid_size[0]
+    return BlockPlan(ORIENT_NAMES[orient],
+                     tuple((col, flip_row(orient, row, rows)) for row, col in path))
 
 
 def plan_from_masks(masks: Sequence[np.ndarray]) -> BlockPlan:
@@ -129,9 +173,10 @@ def plan_from_masks(masks: Sequence[np.ndarray]) -> BlockPlan:
     path, orient = [], None
     for k, m in enumerate(masks):
         rows, cols = np.nonzero(m)
-        if rows.size != BLOCK_CELLS["lying"][0]:
-            raise ValueError(f"step {k}: the moving block covers {rows.size} cells, expected 5")
-        o = 0 if np.ptp(rows) == 0 else 1
+        if rows.size != BLOCK_LENGTH_CELLS:
+            raise ValueError(f"step {k}: the moving block covers {rows.size} cells, "
+                             f"expected {BLOCK_LENGTH_CELLS}")
+        o = LYING if np.ptp(rows) == 0 else STANDING
         if orient is not None and o != orient:
             raise ValueError(f"step {k}: the moving block changed orientation")
         orient = o
@@ -181,12 +226,6 @@ def _place_one(sim: BaxterSim, plan: BlockPlan, layout: StackingLayout, k: int,
 
 def _due(every: int | None, n: int) -> bool:
     return every is not None and n % every == 0
-
-
-def _cells(orientation: str) -> tuple[int, int]:
-    if orientation not in BLOCK_CELLS:
-        raise ValueError(f"unknown orientation {orientation!r}; choose 'lying' or 'standing'")
-    return BLOCK_CELLS[orientation]
 
 
 def _validate(plans: Sequence[BlockPlan], layout: StackingLayout) -> None:

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from goalrl.core.figures import png_bytes, pyplot
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.provenance import provenance
 from goalrl.core.tables import markdown_table
@@ -162,15 +163,8 @@ def write_report(results: Sequence[GroupResult], out_dir: Path, *, subjects: int
 
 def bar_plot(results: Sequence[GroupResult]) -> bytes:
     """PNG bytes: human and model accuracy per group, the paper's values as markers."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     xs = list(range(len(results)))
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(xs) + 2), 4.0))
+    fig, ax = pyplot().subplots(figsize=(max(6.0, 0.6 * len(xs) + 2), 4.0))
     ax.bar([x - 0.2 for x in xs], [r.human for r in results], 0.4, label="human (ours)")
     if any(r.model is not None for r in results):
         ax.bar([x + 0.2 for x in xs], [r.model or 0.0 for r in results], 0.4, label="model (ours)")
@@ -184,10 +178,7 @@ def bar_plot(results: Sequence[GroupResult]) -> bytes:
     ax.set_ylabel("accuracy (%)")
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
+    return png_bytes(fig, dpi=100, metadata={"Software": None})
 
 
 def open_store(db: Path) -> RatingStore:
