@@ -55,12 +55,11 @@ def _add_train(rl_sub: Any) -> None:
 
 def train_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl train``: prints the headline numbers, returns 0."""
-    import torch
-
     from goalrl.agents.config import TrainConfig
     from goalrl.agents.trainer import train
+    from goalrl.core.threads import set_threads
 
-    torch.set_num_threads(int(os.environ.get("GOALRL_THREADS", "1")))
+    set_threads()
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     res = train(cfg, args.out, progress=not args.no_progress)
     line = f"success_rate {res['success_rate']:.3f} (best epoch {res['best_epoch']})"
