@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,9 +13,10 @@ from tensordict import TensorDict
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
-from goalrl.agents.trainer import train
+from goalrl.agents.trainer import METRICS_DIR, train
 from goalrl.cli import main
 from goalrl.core.recording import summarize_recording
+from goalrl.experiments.runs import cached_result
 
 TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4", "--no-progress"]
 
@@ -22,7 +25,7 @@ TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("run")
     rrd = out / "test.rrd"
-    assert main(["rl", "train", *TINY, "--out", str(out), "--record", str(rrd)]) == 0
+    assert main(["rl", "train", *TINY, "--out", str(out), "--record", str(rrd), "--device", "cpu"]) == 0
     return out
 
 
@@ -42,6 +45,35 @@ def test_results_json_schema(tiny_run: Path) -> None:
     assert res["success_rate"] == max(row["success_rate"] for row in res["history"])
     assert res["overlap_ratio"] is None  # navigation has no OR
     assert (tiny_run / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_metrics_go_to_the_csv_logger(tiny_run: Path) -> None:
+    res = json.loads((tiny_run / "results.json").read_text())
+    assert res["config"]["device"] == "cpu" and res["config"]["logger"] == "csv"
+    scalars = tiny_run / METRICS_DIR / "scalars"
+    assert {p.stem for p in scalars.glob("*.csv")} == {
+        "success_rate", "epsilon", "loss", "episodes", "epoch_wall_s"}  # navigation has no OR
+    for name in ("success_rate", "epsilon", "episodes"):
+        rows = list(csv.reader((scalars / f"{name}.csv").open()))
+        assert [(int(step), float(v)) for step, v in rows] == [
+            (h["steps"], float(h[name])) for h in res["history"]]
+
+
+def test_no_logger_writes_no_metrics(tmp_path: Path) -> None:
+    cfg = TrainConfig(env="navigation", steps=200, epochs=2, n_envs=4, frames_per_batch=16,
+                      test_steps=20, logger="none", device="cpu")
+    train(cfg, tmp_path, progress=False)
+    assert (tmp_path / "results.json").is_file() and not (tmp_path / METRICS_DIR).exists()
+
+
+def test_finished_runs_match_configs_with_new_default_fields(tmp_path: Path) -> None:
+    cfg = TrainConfig(env="navigation", steps=200, epochs=2)
+    old = cfg.resolved().to_dict()
+    del old["device"], old["logger"]  # a results.json written before these fields existed
+    (tmp_path / "results.json").write_text(json.dumps({"config": old, "success_rate": 0.5}))
+    assert cached_result(cfg, tmp_path) == {"config": old, "success_rate": 0.5}
+    assert cached_result(dataclasses.replace(cfg, device="cpu"), tmp_path) is None
+    assert cached_result(dataclasses.replace(cfg, seed=1), tmp_path) is None
 
 
 def test_load_policy_acts_greedily(tiny_run: Path) -> None:
@@ -90,6 +122,21 @@ def test_cli_errors(argv: list[str], message: str, tmp_path: Path,
                     capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["rl", "train", "--env", "navigation", "--out", str(tmp_path), *argv]) == 2
     assert capsys.readouterr().err.strip() == f"goalrl: error: {message}"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--device", "tpu"], "argument --device: unknown device 'tpu'; choose one of auto, cpu, cuda"),
+        (["--agent", "ppo"], "argument --agent: unknown agent 'ppo'; choose one of dqn, gdqn"),
+        (["--reward", "dense"],
+         "argument --reward: unknown reward 'dense'; choose one of distance, overlap, placement, sparse"),
+    ],
+)
+def test_cli_choices_come_from_the_registries(argv: list[str], message: str, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["rl", "train", "--env", "navigation", "--out", str(tmp_path), *argv]) == 2
+    assert capsys.readouterr().err.splitlines()[0] == f"goalrl: error: {message}"
 
 
 def test_replay_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
