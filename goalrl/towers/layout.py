@@ -24,13 +24,15 @@ import json
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_text
-from goalrl.towers.jobs import GenerateConfig
+
+if TYPE_CHECKING:  # readers (the study's help path included) need no generator modules
+    from goalrl.towers.jobs import GenerateConfig
 
 SCHEMA_VERSION = 1
 METADATA_NAME = "metadata.json"
@@ -199,6 +201,8 @@ def read_record(root: str | Path, scene_id: str) -> dict[str, Any]:
 
 def config_from(meta: dict[str, Any]) -> GenerateConfig:
     """The GenerateConfig recorded in a metadata.json dict."""
+    from goalrl.towers.jobs import GenerateConfig
+
     fields = dict(meta["config"])
     fields["groups"] = tuple(fields["groups"])
     return GenerateConfig(**fields)
