@@ -61,11 +61,10 @@ def timed(step: Callable[[int], None], n_envs: int, seconds: float, warmup: int 
 
 
 def make_core(env: str, n: int, **kwargs):
-    from goalrl.envs import GridNavigationEnv, TargetStackingEnv
+    from goalrl.envs import make_env
 
     _, defaults = CORES[env]
-    cls = TargetStackingEnv if env == "stacking" else GridNavigationEnv
-    return cls(batch_size=[n], seed=0, **{**defaults, **kwargs})
+    return make_env(env, batch_size=[n], seed=0, **{**defaults, **kwargs})
 
 
 def bench_batched(env: str, n: int, seconds: float, warmup_cap: int | None = None, **kwargs) -> dict:

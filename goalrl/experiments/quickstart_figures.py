@@ -32,11 +32,11 @@ def greedy_episode(run_dir: Path, seed: int) -> tuple[list[np.ndarray], np.ndarr
 
     from goalrl.agents.config import from_dict
     from goalrl.agents.policy import load_policy
-    from goalrl.envs import TargetStackingEnv
+    from goalrl.envs.registry import make_env_from_config
 
     actor = load_policy(run_dir, "best")
     cfg = from_dict(torch.load(run_dir / "policy_best.pt", weights_only=False)["config"])
-    env = TargetStackingEnv(n_blocks=cfg.blocks, backend=cfg.backend, batch_size=[1], seed=seed)
+    env = make_env_from_config(cfg, batch_size=[1], seed=seed)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         roll = env.rollout(env.max_steps, actor, break_when_any_done=True)
     states = [roll["observation"][0, t].numpy() for t in range(roll.shape[-1])]

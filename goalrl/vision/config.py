@@ -42,6 +42,8 @@ class TrainConfig:
     """seeds model init, shuffling and augmentation"""
     threads: int = 1
     """torch CPU threads (1 is fastest on a shared 2-core machine)"""
+    device: str = "auto"
+    """where the model and the batches live: auto (cuda when available), cpu, cuda"""
     eval_every: int = 1
     """evaluate the test split every this many epochs (learning curve only)"""
     progress: bool = True
@@ -67,6 +69,9 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.image_size < 16:
             raise ValueError(f"image_size must be >= 16 px, got {self.image_size}")
+        from goalrl.core.devices import check_device
         from goalrl.vision.registry import MODELS
+
+        check_device(self.device)
 
         MODELS.check(self.model)

@@ -67,8 +67,8 @@ def predict_proba(model: GAPClassifier, images: Tensor, batch_size: int = 256) -
     model.eval()
     out = []
     for start in range(0, images.shape[0], batch_size):
-        batch = images[start : start + batch_size].float() / 255.0
-        out.append(torch.softmax(model(batch), dim=1)[:, STABLE].double())
+        batch = images[start : start + batch_size].to(next(model.parameters()).device).float() / 255.0
+        out.append(torch.softmax(model(batch), dim=1)[:, STABLE].double().cpu())
     return torch.cat(out).numpy() if out else np.zeros(0)
 
 

@@ -25,6 +25,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from goalrl import __version__
+from goalrl.core.devices import resolve_device
 from goalrl.core.figures import CurveStyle, Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.threads import set_threads
@@ -88,7 +89,8 @@ def train_epoch(
         idx = order[start : start + cfg.batch_size]
         x = split.images[idx]
         x = augment(x, gen, cfg.masks, cfg.max_shift) if cfg.augment else x.float() / 255.0
-        y = split.labels[idx]
+        device = next(model.parameters()).device  # augmentation draws from the CPU generator first
+        x, y = x.to(device), split.labels[idx].to(device)
         logits = model(x)
         loss = F.cross_entropy(logits, y)
         opt.zero_grad(set_to_none=True)
@@ -122,7 +124,8 @@ def fit(cfg: TrainConfig) -> dict[str, Any]:
         per_group=cfg.train_per_group,
     )
     test = load_split(cfg.data, "test", cfg.test_groups, cfg.image_size, cfg.masks, cfg.progress)
-    model = make_model(cfg.model, in_channels=1 if cfg.masks else 3)
+    device = resolve_device(cfg.device)
+    model = make_model(cfg.model, in_channels=1 if cfg.masks else 3).to(device)
     steps_per_epoch = -(-len(train) // cfg.batch_size)
     opt, sched = make_optimizer(model, cfg, cfg.epochs * steps_per_epoch)
     history: list[dict[str, float]] = []
