@@ -154,3 +154,55 @@ def test_a_database_refuses_another_dataset(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"^18 images in the samples of .*study.sqlite are not in "
                                          r"the test split of .*other, e.g. '.*': wrong --data\?$"):
         Study(other, study.store)
+
+
+def test_serve_reports_a_taken_port_before_printing_the_url(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import socket
+
+    from goalrl.cli import main
+
+    make_dataset(tmp_path / "data")
+    monkeypatch.chdir(tmp_path)
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        assert main(["study", "serve", "--data", "data", "--db", "study.sqlite",
+                     "--port", str(port)]) == 2
+    out, err = capsys.readouterr()
+    assert err.strip() == (f"goalrl: error: listening on 127.0.0.1:{port} is taken "
+                           "(is another server running there?)")
+    assert out == "" and not (tmp_path / "study.sqlite").exists()
+
+
+def test_serve_refuses_a_db_that_is_not_sqlite(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import socket
+
+    from goalrl.cli import main
+
+    make_dataset(tmp_path / "data")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.txt").write_text("these are my notes, not a database\n" * 10)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    assert main(["study", "serve", "--data", "data", "--db", "notes.txt", "--port", str(port)]) == 2
+    out, err = capsys.readouterr()
+    assert err.strip() == ("goalrl: error: --db notes.txt is not a SQLite database of the study "
+                           "(file is not a database)")
+    assert out == "" and (tmp_path / "notes.txt").read_text().startswith("these are my notes")
+
+
+def test_served_hosts_follow_the_bind_address() -> None:
+    from goalrl.cli.study import served_hosts
+
+    assert served_hosts("127.0.0.1", 8000, []) == ["127.0.0.1:8000", "localhost:8000", "[::1]:8000"]
+    assert served_hosts("10.0.0.5", 80, ["lab.example", "proxy.example:8443"]) == [
+        "10.0.0.5:80", "lab.example:80", "proxy.example:8443"]
+    import socket
+
+    wildcard = served_hosts("0.0.0.0", 8000, [])
+    assert wildcard[:3] == ["127.0.0.1:8000", "localhost:8000", "[::1]:8000"]
+    assert f"{socket.gethostname()}:8000" in wildcard

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
+import socket
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--db", required=True, type=Path, help="SQLite file for the ratings")
     serve.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
     serve.add_argument("--host", default="127.0.0.1", help="address (default: 127.0.0.1)")
+    serve.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                       help="another host name subjects reach the server by (repeatable; the "
+                            "bind address and, for 0.0.0.0, this machine's names are allowed)")
     serve.add_argument("--per-group", type=int, default=PER_GROUP,
                        help=f"images per scene group and subject (default: {PER_GROUP})")
     serve.add_argument("--seed", type=int, default=0, help="study seed for the samples")
@@ -50,12 +55,54 @@ def run_serve(args: argparse.Namespace) -> int:
     if args.per_group < 1:
         raise ValueError(f"--per-group must be at least 1, got {args.per_group}")
     catalog = Catalog.load(args.data)
-    study = Study(catalog, RatingStore(args.db), per_group=args.per_group, seed=args.seed)
-    print(f"goalrl study: {len(catalog.images)} test images in {len(catalog.groups())} groups; "
-          f"ratings -> {args.db}")
-    print(f"goalrl study: open http://{args.host}:{args.port}/ (Ctrl+C to stop)")
-    uvicorn.run(create_app(study), host=args.host, port=args.port, log_level="warning")
+    sock = listen(args.host, args.port)  # a taken port fails here, before the database is touched
+    try:
+        study = Study(catalog, RatingStore(args.db), per_group=args.per_group, seed=args.seed)
+        hosts = served_hosts(args.host, args.port, args.allow_host)
+        app = create_app(study, allowed_hosts=hosts)
+        print(f"goalrl study: {len(catalog.images)} test images in {len(catalog.groups())} "
+              f"groups; ratings -> {args.db}")
+        print(f"goalrl study: answering Host {', '.join(hosts)}")
+        print(f"goalrl study: open http://{url_host(args.host)}:{args.port}/ (Ctrl+C to stop)")
+        uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])
+    finally:
+        sock.close()
     return 0
+
+
+WILDCARD_HOSTS = ("0.0.0.0", "::", "")
+
+
+def listen(host: str, port: int) -> socket.socket:
+    """A socket listening on ``host:port``; ValueError (one line) when the port is taken."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        return socket.create_server((host, port), family=family)
+    except OSError as exc:
+        taken = exc.errno == errno.EADDRINUSE
+        why = "is taken (is another server running there?)" if taken else f"failed: {exc}"
+        raise ValueError(f"listening on {url_host(host)}:{port} {why}") from None
+
+
+def url_host(host: str) -> str:
+    """``host`` as written in a URL (IPv6 in brackets)."""
+    return f"[{host}]" if ":" in host else host
+
+
+def served_hosts(host: str, port: int, extra: list[str]) -> list[str]:
+    """The ``Host`` values the server answers, each ``name:port``: the bind address (the loopback
+    names for a loopback or wildcard bind, plus this machine's names for a wildcard one) and
+    ``extra`` (``--allow-host``: a name gets ``port``, a ``name:port`` is kept)."""
+    from goalrl.study.guard import parse_authority
+
+    names = [host]
+    if host in ("127.0.0.1", "localhost", "::1") or host in WILDCARD_HOSTS:
+        names = ["127.0.0.1", "localhost", "::1"]
+    if host in WILDCARD_HOSTS:
+        names += [socket.gethostname(), socket.getfqdn()]
+    with_port = [e for e in extra if (parse_authority(e) or ("", None))[1] is not None]
+    names += [e for e in extra if e not in with_port]
+    return list(dict.fromkeys([f"{url_host(n)}:{port}" for n in names if n] + with_port))
 
 
 def run_report(args: argparse.Namespace) -> int:

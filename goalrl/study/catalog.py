@@ -97,7 +97,7 @@ def check_subject(subject: object) -> str:
     """A valid subject id, or StudyInputError: 1-64 letters, digits and ``_.@-``."""
     if not isinstance(subject, str) or not subject:
         raise StudyInputError("subject is required (letters, digits, '_.@-', at most 64)")
-    if not SUBJECT_PATTERN.match(subject):
+    if not SUBJECT_PATTERN.fullmatch(subject):
         raise StudyInputError(
             f"bad subject id {subject[:80]!r}: use letters, digits, '_.@-', at most 64"
         )

@@ -55,6 +55,13 @@ class RatingStore:
         if self.path.is_dir():
             raise ValueError(f"--db must be a file, {self.path} is a folder")
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._set_up()
+        except sqlite3.DatabaseError as exc:  # a file that is not SQLite: 'file is not a database'
+            raise ValueError(f"--db {self.path} is not a SQLite database of the study ({exc})"
+                             ) from None
+
+    def _set_up(self) -> None:
         with self._connect() as conn:
             mode = conn.execute("PRAGMA journal_mode=WAL").fetchone()[0]
             if mode != "wal":
