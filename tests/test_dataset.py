@@ -106,6 +106,8 @@ def test_reader_errors(tiny: Path, tmp_path: Path) -> None:
         (["[1, 2]"], r"metadata.jsonl:2: a row needs the keys file_name, id, group, split, stable"),
         (['{"file_name": "../x.png", "id": "a", "group": "g", "split": "test", "stable": 1}'],
          r"metadata.jsonl:2: file_name '../x.png' is outside images/"),
+        (['{"file_name": "a.png", "id": "a\\n", "group": "g", "split": "test", "stable": 1}'],
+         r"metadata.jsonl:2: bad image id 'a\\n'"),
     ],
 )
 def test_a_corrupt_index_line_names_the_file_and_line(

@@ -12,6 +12,14 @@ Observations are Dicts of uint8 [H, W] grids ``observation`` / ``achieved_goal``
 Gymnasium-Robotics and SB3's HerReplayBuffer expect. The shaped stacking rewards also need the
 state before the step: it is ``info["previous_achieved_goal"]`` (keep infos in the replay buffer,
 e.g. ``HerReplayBuffer(copy_info_dict=True)``).
+
+Version History (docs/envs.md has the table):
+
+* ``goalrl/GridNavigation-v0``: first version (0e67e71); unchanged since.
+* ``goalrl/TargetStacking-v0``: first version with rewards sparse / overlap / distance (0e67e71);
+  faster steps with the same episodes per seed (aef6bf4, 57d4355); ``reward="placement"`` added
+  (996123f) beside the unchanged earlier settings, so the id stays v0. ``compute_reward`` raises
+  for placement (release events are not in the grids): no hindsight relabelling for it.
 """
 
 from __future__ import annotations
