@@ -77,7 +77,8 @@ def test_cam_flow_frames_are_the_training_pixels(data: Path) -> None:
 
 def test_the_study_serves_and_scores_the_training_pixels(data: Path, tmp_path: Path) -> None:
     catalog = Catalog.load(data)
-    client = TestClient(create_app(Study(catalog, RatingStore(tmp_path / "study.sqlite"))))
+    app = create_app(Study(catalog, RatingStore(tmp_path / "study.sqlite")))
+    client = TestClient(app, base_url="http://127.0.0.1")  # a loopback Host, as the app expects
     native = _test_split(data, RENDER, masks=False)
     masks = _test_split(data, SIZE, masks=True)
     assert sorted(catalog.images) == sorted(native.ids)

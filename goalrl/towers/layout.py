@@ -110,7 +110,7 @@ def _parse_row(line: str, where: str) -> dict[str, Any]:
         raise ValueError(f"{where}: not valid JSON ({exc.msg})") from None
     if not isinstance(row, dict) or any(k not in row for k in ROW_KEYS):
         raise ValueError(f"{where}: a row needs the keys {', '.join(ROW_KEYS)}")
-    if not ID_PATTERN.match(str(row["id"])):
+    if not ID_PATTERN.fullmatch(str(row["id"])):
         raise ValueError(f"{where}: bad image id {str(row['id'])!r}")
     if Path(str(row["file_name"])).name != row["file_name"] or row["file_name"] in ("", ".", ".."):
         raise ValueError(f"{where}: file_name {row['file_name']!r} is outside {IMAGES}/")
