@@ -187,9 +187,11 @@ BAD = [
     (["--image-size", "1024"], "image size must be an integer from 32 to 800 px, got 1024"),
     (["--workers", "0"], "workers must be a positive integer (at most 4096), got 0"),
     (["--executor", "dask"], "unknown executor 'dask'; choose local or ray"),
-    (["--backend", "ode"], "unknown backend 'ode'; choose pybullet or pymunk"),
+    (["--backend", "ode"], "argument --backend: unknown backend 'ode'; choose one of grid, pybullet, pymunk"),
+    (["--backend", "grid"], "backend 'grid' does not simulate motion, so it gives no after-simulation "
+                            "frame; use a simulating one such as pybullet or pymunk"),
     (["--backend", "pymunk", "--groups", "4B-3D-Uni"],
-     "the pymunk backend is 2D only; 3D groups need pybullet: 4B-3D-Uni"),
+     "the pymunk backend is 2D only; 3D groups need a 3D one such as pybullet: 4B-3D-Uni"),
     (["--seed", "-3"], "seed must be a non-negative integer, got -3"),
 ]
 

@@ -130,11 +130,16 @@ def _check_positive(what: str, value: Any, most: int) -> None:
 
 
 def _check_backend(config: GenerateConfig) -> None:
-    if config.backend not in ("pybullet", "pymunk"):
-        raise ValueError(f"unknown backend {config.backend!r}; choose pybullet or pymunk")
+    from goalrl.backends import BACKENDS
+
+    factory = BACKENDS.get(config.backend)
+    if not getattr(factory, "simulates", True):
+        raise ValueError(f"backend {config.backend!r} does not simulate motion, so it gives no "
+                         "after-simulation frame; use a simulating one such as pybullet or pymunk")
     flat = [g for g in config.groups if "-3D-" in g]
-    if config.backend == "pymunk" and flat:
-        raise ValueError(f"the pymunk backend is 2D only; 3D groups need pybullet: {', '.join(flat)}")
+    if getattr(factory, "planar", False) and flat:
+        raise ValueError(f"the {config.backend} backend is 2D only; 3D groups need a 3D one "
+                         f"such as pybullet: {', '.join(flat)}")
 
 
 def _finished(root: Path, sid: str) -> bool:
