@@ -109,8 +109,11 @@ class PyBulletBackend:
 
     name = "pybullet"
 
-    def __init__(self) -> None:
+    def __init__(self, planar_lock: bool = False) -> None:
+        """``planar_lock``: blocks move only in the image plane (see ``PlaneLock``), so a tower that
+        falls only in depth stands; for statistics, never for labels."""
         self.client = p.connect(p.DIRECT)
+        self.planar_lock = planar_lock
 
     def check_stability(
         self,
@@ -144,11 +147,14 @@ class PyBulletBackend:
 
     def _run(self, bodies: list[int], monitor: Monitor, total: int, hz: int) -> tuple[int, str]:
         every = check_every(hz) if monitor.early_exit else total
+        lock = PlaneLock(self.client, bodies) if self.planar_lock else None
         step = 0
         while step < total:
             n = min(every, total - step)
             for _ in range(n):
                 p.stepSimulation(physicsClientId=self.client)
+                if lock is not None:
+                    lock.project()
             step += n
             centers, _ = read_poses(self.client, bodies)
             lin, ang = read_speeds(self.client, bodies)
@@ -166,6 +172,30 @@ class PyBulletBackend:
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone
             self.close()
+
+
+class PlaneLock:
+    """Keeps bodies in the image plane: each keeps its depth y and turns only about the y axis.
+
+    The effect of Bullet's linear factor (1, 0, 1) and angular factor (0, 1, 0), which pybullet's
+    ``changeDynamics`` does not take in this build: after every step each body's pose and velocity
+    are projected back onto the plane motion (depth and tilt out of the plane removed).
+    """
+
+    def __init__(self, client_id: int, bodies: list[int]) -> None:
+        self.client, self.bodies = client_id, bodies
+        self.start = [p.getBasePositionAndOrientation(b, physicsClientId=client_id) for b in bodies]
+
+    def project(self) -> None:
+        for body, (pos0, q0) in zip(self.bodies, self.start, strict=True):
+            pos, q = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+            lin, ang = p.getBaseVelocity(body, physicsClientId=self.client)
+            _, turn = p.multiplyTransforms((0, 0, 0), q, (0, 0, 0), p.invertTransform((0, 0, 0), q0)[1])
+            half = math.atan2(turn[1], turn[3])  # half the twist of q relative to q0 about y
+            _, planar = p.multiplyTransforms((0, 0, 0), (0, math.sin(half), 0, math.cos(half)), (0, 0, 0), q0)
+            p.resetBasePositionAndOrientation(
+                body, (pos[0], pos0[1], pos[2]), planar, physicsClientId=self.client)
+            p.resetBaseVelocity(body, (lin[0], 0.0, lin[2]), (0.0, ang[1], 0.0), physicsClientId=self.client)
 
 
 def _set_contact(client_id: int, body: int) -> None:

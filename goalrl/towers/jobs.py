@@ -19,6 +19,7 @@ from goalrl.towers import sampling as towers
 MAX_ATTEMPTS = 500  # towers sampled at most per balanced scene before giving up
 SIMULATED_SECONDS = 2.0  # s: the paper's simulation time
 SIMULATION_HZ = 1000  # Hz: the paper's simulation rate
+LEGACY_GENERATOR = "column"  # the generator of datasets whose config has no "generator" key
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,8 @@ class GenerateConfig:
     """scene groups, in order (see ``towers.SCENE_GROUPS``; ``all``: every paper group)"""
     per_group: int
     """scenes per group (the paper: 1000)"""
+    generator: str = "column"
+    """tower generator (``towers.GENERATORS``): column (one block per level) or dropper (heightmap)"""
     image_size: int = 224
     """side of the square images, px (32..800)"""
     backend: str = "pybullet"
@@ -44,9 +47,17 @@ class GenerateConfig:
     max_attempts: int = MAX_ATTEMPTS
     """towers sampled at most per balanced scene before giving up"""
 
+    def __post_init__(self) -> None:
+        towers.GENERATORS.check(self.generator)
+
     def to_dict(self) -> dict[str, Any]:
+        """The config as JSON-ready values. A column dataset records no ``generator`` key: datasets
+        made before the choice existed have none, so their metadata.json (and the golden checksum)
+        stay byte-identical and they still resume."""
         d = asdict(self)
         d["groups"] = list(self.groups)
+        if d["generator"] == LEGACY_GENERATOR:
+            del d["generator"]
         return d
 
 
@@ -102,7 +113,7 @@ def sample_labelled(
     stable_seen = 0
     for attempt in range(1, config.max_attempts + 1):
         t0 = time.perf_counter()
-        scene = towers.sample_tower(group, rng)
+        scene = towers.sample_tower(group, rng, config.generator)
         t1 = time.perf_counter()
         result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz)
         clock["sample"] = clock.get("sample", 0.0) + t1 - t0

@@ -1,6 +1,10 @@
-"""Tower generator for the paper's 16 scene groups ``{4,6,10,14}B-{2D,3D}-{Uni,NonUni}``.
+"""Tower generators for the paper's 16 scene groups ``{4,6,10,14}B-{2D,3D}-{Uni,NonUni}``.
 
-Towers are built bottom-up in the style of Battaglia et al. (2013): each new block is dropped
+``sample_tower(group, rng, generator)`` dispatches to a generator of ``GENERATORS``: "column" (here,
+the default) or "dropper" (``goalrl.towers.dropper``: the heightmap dropper of Battaglia et al.'s
+framework, Tetris-like 2D towers with upright blocks; see docs/dataset.md, "Generators").
+
+The column generator builds towers bottom-up: each new block is dropped
 straight down at a random horizontal offset around the tower axis and comes to rest on the ground
 or on the highest block below its footprint, so no two blocks ever interpenetrate. Nothing is
 simulated here; whether a tower stands is decided later by a physics backend.
@@ -16,10 +20,12 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from goalrl.core.registry import Registry
 from goalrl.scene import Block, Scene
 
 BLOCK_COUNTS = (4, 6, 10, 14)
@@ -45,6 +51,13 @@ OFFSET_SPREAD = {
 }
 DEPTH_SPREAD = {4: 0.45, 6: 0.4, 10: 0.4, 14: 0.35}
 SUPPORT_EPS = 1e-9  # m: footprints must overlap by more than this for one block to rest on another
+
+# Tower generators by name: f(group, rng) -> Scene. "column" is the one described above; "dropper"
+# (goalrl.towers.dropper) drops blocks on a heightmap as Battaglia et al.'s framework does.
+GENERATORS: Registry[Callable[[str, np.random.Generator], Scene]] = Registry("generator", {
+    "column": "goalrl.towers.sampling:sample_column",
+    "dropper": "goalrl.towers.dropper:sample_dropper",
+})
 
 
 @dataclass(frozen=True)
@@ -78,17 +91,24 @@ def scene_rng(seed: int, group: str, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(group.encode()), index])
 
 
-def sample_tower(group: str, rng: np.random.Generator) -> Scene:
-    """Build one tower of ``group`` bottom-up from ``rng``; the result passes ``Scene.validate()``.
+def sample_tower(group: str, rng: np.random.Generator, generator: str = "column") -> Scene:
+    """Build one tower of ``group`` bottom-up from ``rng`` with the named ``generator`` (see
+    ``GENERATORS``); the result passes ``Scene.validate()`` and its ``meta`` holds ``{"group": group}``.
 
-    The scene's ``meta`` holds ``{"group": group}``. Placement groups are drawn by
-    ``placement_towers.sample_placement``.
+    Placement groups are always drawn by ``placement_groups.sample_placement``, whatever the generator.
     """
-    spec = parse_group(group)
+    GENERATORS.check(generator)
+    parse_group(group)
     if group in PLACEMENT_GROUPS:
         from goalrl.towers.placement_groups import sample_placement
 
         return sample_placement(group, rng)
+    return GENERATORS.get(generator)(group, rng)
+
+
+def sample_column(group: str, rng: np.random.Generator) -> Scene:
+    """The "column" generator: each block dropped at a random offset around the tower axis (above)."""
+    spec = parse_group(group)
     placed: list[Block] = []
     for _ in range(spec.n_blocks):
         placed.append(_drop_block(spec, placed, rng))
@@ -96,7 +116,7 @@ def sample_tower(group: str, rng: np.random.Generator) -> Scene:
 
 
 def _drop_block(spec: GroupSpec, placed: list[Block], rng: np.random.Generator) -> Block:
-    size = _block_size(spec.uniform, rng)
+    size = block_size(spec.uniform, rng)
     turned = spec.depth == "3D" and rng.random() < YAW_TURN_PROB
     spread = OFFSET_SPREAD[spec.depth][spec.n_blocks]
     x = float(rng.uniform(-spread, spread))
@@ -108,7 +128,8 @@ def _drop_block(spec: GroupSpec, placed: list[Block], rng: np.random.Generator) 
     return Block((x, y, z + size[2] / 2), size, math.pi / 2 if turned else 0.0)
 
 
-def _block_size(uniform: bool, rng: np.random.Generator) -> tuple[float, float, float]:
+def block_size(uniform: bool, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A block's (long, depth, height) in m: ``BLOCK_SIZE``, or NonUni-scaled (two of the three)."""
     if uniform:
         return BLOCK_SIZE
     keep = int(rng.integers(3))  # the one dimension left unscaled
