@@ -29,10 +29,11 @@ import torch
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
-from goalrl.agents.trainer import train
 from goalrl.core.results import Row, write_results
-from goalrl.envs import TargetStackingEnv
-from goalrl.experiments.runs import cached_result
+from goalrl.envs import make_env
+from goalrl.experiments.cells import run_cells
+from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.runs import RunCell, finished_cell, train_cell
 from goalrl.robot.episode import (
     Policy,
     RobotEpisode,
@@ -62,25 +63,30 @@ def config_for(scale: str, blocks: int, seed: int) -> TrainConfig:
     return cfg
 
 
-def policy_run(args: argparse.Namespace, blocks: int) -> Path:
-    """The run folder of the ``blocks``-block policy: given, finished, or trained now."""
-    given = getattr(args, f"run_{blocks}")
-    if given:
-        return Path(given)
-    cfg = config_for(args.scale, blocks, args.seed)
-    out = Path(args.runs) / f"gdqn_dt_{blocks}b" if args.scale == "default" else \
-        Path(args.runs) / args.scale / f"gdqn_dt_{blocks}b"
-    if cached_result(cfg, out) is None:
-        print(f"training {blocks}-block GDQN+DT ({cfg.steps} steps) -> {out}")
-        train(cfg, out, progress=False)
-    return out
+def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Path]:
+    """The run folder of each block count's policy: given (``--run-N``), finished, or trained
+    now (the missing ones as cells: ``--workers`` processes or ``--executor ray`` tasks)."""
+    given = {n: Path(getattr(args, f"run_{n}")) for n in blocks if getattr(args, f"run_{n}")}
+    cells = {n: RunCell(config_for(args.scale, n, args.seed), _run_folder(args, n))
+             for n in blocks if n not in given}
+    for cell in cells.values():
+        if finished_cell(cell) is None:
+            print(f"training {cell.cfg.blocks}-block GDQN+DT ({cell.cfg.steps} steps) -> {cell.out}")
+    run_cells(train_cell, list(cells.values()), workers=args.workers, executor=args.executor,
+              finished=finished_cell)
+    return {n: given[n] if n in given else cells[n].out for n in blocks}
+
+
+def _run_folder(args: argparse.Namespace, blocks: int) -> Path:
+    sub = f"gdqn_dt_{blocks}b"
+    return args.runs / sub if args.scale == "default" else args.runs / args.scale / sub
 
 
 def env_rates(policy: Policy, blocks: int, episodes: int, seed: int) -> dict[str, list[str]]:
     """Outcome of each of ``episodes`` first episodes per backend (same seed: same episodes)."""
     out = {}
     for backend in BACKENDS:
-        env = TargetStackingEnv(blocks, backend=backend, batch_size=[episodes], seed=seed)
+        env = make_env("stacking", n_blocks=blocks, backend=backend, batch_size=[episodes], seed=seed)
         out[backend] = first_outcomes(policy, env)
         env.close()
     return out
@@ -90,7 +96,7 @@ def robot_runs(policy: Policy, blocks: int, episodes: int, seed: int) -> list[Ro
     """``episodes`` single episodes (pybullet env, seeds seed, seed + 1, ...) executed by Baxter."""
     runs = []
     for k in range(episodes):
-        env = TargetStackingEnv(blocks, backend="pybullet", batch_size=[1], seed=seed + k)
+        env = make_env("stacking", n_blocks=blocks, backend="pybullet", batch_size=[1], seed=seed + k)
         ep = run_robot_episode(policy, env, frame_every=FRAME_EVERY)
         env.close()
         err = 1e3 * ep.errors.max() if ep.errors.size else float("nan")
@@ -194,21 +200,18 @@ def notes_for(extra: dict[str, Any], scale: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scale", choices=SCALES, default="default")
+    p = recipe_parser(__doc__.splitlines()[0], scales=tuple(SCALES), runs="runs/baxter", seeds=False)
     p.add_argument("--run-2", default=None, help="finished 2-block run folder (policy_best.pt)")
     p.add_argument("--run-3", default=None, help="finished 3-block run folder (policy_best.pt)")
     p.add_argument("--blocks", default="2,3", help="comma-separated block counts (2, 3)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--runs", default="runs/baxter", help="folder of the trained runs")
-    p.add_argument("--results", default="results")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
-    rows, extra, robot, runs = [], {}, {}, {}
-    for n in [int(b) for b in args.blocks.split(",")]:
-        runs[n] = str(policy_run(args, n))
+    rows, extra, robot = [], {}, {}
+    blocks = [int(b) for b in args.blocks.split(",")]
+    runs = {n: str(run) for n, run in policy_runs(args, blocks).items()}
+    for n in blocks:
         policy = load_policy(runs[n])
         outcomes = env_rates(policy, n, episodes, args.seed)
         robot[n] = robot_runs(policy, n, robot_eps, args.seed)

@@ -4,7 +4,7 @@ Paper (best test epoch, success = goal reached by a shortest path): 5x5 DQN 0.67
 7x7 DQN 0.67 / GDQN 0.95. Runs each (size, agent) cell over ``--seeds`` seeds and writes
 results/gridworld_navigation.json + .md with mean ± std beside the paper's numbers.
 
-    python recipes/gridworld_navigation.py --scale paper     # 100K / 300K steps per run
+    python recipes/gridworld_navigation.py --scale paper [--workers 2]  # 100K / 300K steps per run
 """
 
 from __future__ import annotations
@@ -18,8 +18,10 @@ from pathlib import Path
 import torch
 
 from goalrl.agents.config import TrainConfig
+from goalrl.agents.trainer import run_title
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.runs import recipe_parser, run_seeds
+from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.runs import run_grid
 
 NAME = "gridworld_navigation"
 PAPER = {(5, "dqn"): 0.67, (5, "gdqn"): 0.97, (7, "dqn"): 0.67, (7, "gdqn"): 0.95}
@@ -40,10 +42,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
     seeds = list(range(args.seeds))
+    configs = {key: config_for(args.scale, *key) for key in PAPER}
+    summaries = run_grid({run_title(cfg): cfg for cfg in configs.values()}, seeds,
+                         Path(args.runs) / NAME, workers=args.workers, executor=args.executor,
+                         progress=not args.no_progress, reuse_only=args.reuse_only)
     for (size, agent), paper in PAPER.items():
-        cfg = config_for(args.scale, size, agent)
-        s = run_seeds(cfg, seeds, Path(args.runs) / NAME, progress=not args.no_progress,
-                       reuse_only=args.reuse_only)
+        cfg = configs[size, agent]
+        s = summaries[run_title(cfg)]
         if s is None:
             continue
         label = f"{size}x{size} {agent.upper()}"

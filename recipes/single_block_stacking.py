@@ -33,14 +33,20 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from goalrl.core.results import Row, write_results  # noqa: E402
-from goalrl.experiments.stability import parse_args, recipe_config, scale_of, train_eval  # noqa: E402
+from goalrl.experiments.stability import (  # noqa: E402
+    recipe_config,
+    run_folder,
+    scale_of,
+    stability_parser,
+    train_eval,
+)
 from goalrl.placement import scenes as sb  # noqa: E402
 from goalrl.placement.candidates import CONFIGURATIONS  # noqa: E402
 from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, summarize  # noqa: E402
 from goalrl.robot.recording import record_robot  # noqa: E402
+from goalrl.towers.layout import index_path  # noqa: E402
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.towers.writer import GenerateConfig, generate  # noqa: E402
-from goalrl.vision.data import INDEX_NAME  # noqa: E402
 from goalrl.vision.predict import predict_images  # noqa: E402
 
 NAME = "single_block_stacking"
@@ -56,45 +62,44 @@ SMOKE_PLACEMENTS = 1
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, opts = _parse(argv)
+    args = _parse(argv)
     scale = scale_of(args)
     start = time.perf_counter()
-    run = opts.run or _model_run(args, scale.epochs)
+    run = args.run or _model_run(args, scale.epochs)
     streams = np.random.default_rng(args.seed).spawn(len(sb.STRUCTURES))  # one per scene
-    scenes = _scene_list(opts.scenes or (SMOKE_SCENES if args.scale == "smoke" else None))
-    max_place = opts.max_placements or (SMOKE_PLACEMENTS if args.scale == "smoke" else None)
+    scenes = _scene_list(args.scenes or (SMOKE_SCENES if args.scale == "smoke" else None))
+    max_place = args.max_placements or (SMOKE_PLACEMENTS if args.scale == "smoke" else None)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in scenes:
             rng = streams[i]
             scene = sb.render_test_scene(i, rng)
             out = evaluate_scene(scene, lambda ps: predict_images(run, ps, masks=True),
-                                 Path(tmp) / f"scene{i}", None if opts.no_robot else rng,
+                                 Path(tmp) / f"scene{i}", None if args.no_robot else rng,
                                  max_placements=max_place, frame_every=1)
             results.append(out)
-            _figure(scene, out, args.out_dir / f"{NAME}_scene{i}.png")
+            _figure(scene, out, args.results / f"{NAME}_scene{i}.png")
             print(f"scene {i}: {summarize(out)}")
     rows = [row for out in results for row in _rows(out)] + [_overall(results)]
-    recording = _record(results, args.out_dir / f"{NAME}.rrd")
+    recording = _record(results, args.results / f"{NAME}.rrd")
     write_results(
         NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
         config={**_config(args, scale), "run": str(run), "scenes": scenes,
-                "max_placements": max_place, "robot": not opts.no_robot},
-        wall_time_s=time.perf_counter() - start, notes=_notes(max_place, opts.no_robot),
-        out_dir=args.out_dir,
+                "max_placements": max_place, "robot": not args.no_robot},
+        wall_time_s=time.perf_counter() - start, notes=_notes(max_place, args.no_robot),
+        out_dir=args.results,
         extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording},
     )
     return 0
 
 
-def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.Namespace]:
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--run", type=Path, default=None, help="a mask-trained model run")
-    pre.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
-    pre.add_argument("--max-placements", type=int, default=None, help="per scene")
-    pre.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
-    known, rest = pre.parse_known_args(argv)
-    return parse_args(__doc__.splitlines()[0], rest), known
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    p = stability_parser(__doc__.splitlines()[0])
+    p.add_argument("--run", type=Path, default=None, help="a mask-trained model run")
+    p.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
+    p.add_argument("--max-placements", type=int, default=None, help="per scene")
+    p.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
+    return p.parse_args(argv)
 
 
 def _scene_list(text: str | None) -> list[int]:
@@ -108,12 +113,13 @@ def _model_run(args: argparse.Namespace, epochs: int) -> Path:
     queries; see ``goalrl.towers.placement_groups``. Finished runs are reused with ``--reuse``.
     """
     data = _placement_data(args)
-    if not (data / INDEX_NAME).is_file():
+    if not index_path(data).is_file():
         config = GenerateConfig(groups=PLACEMENT_GROUPS, per_group=_per_group(args),
                                 image_size=scale_of(args).render_size, seed=args.seed)
-        generate(data, config, workers=args.workers, progress=True)
+        generate(data, config, workers=args.workers, executor=args.executor,
+                 progress=not args.no_progress)
     train_eval(args, data, "mask", NAME, None, None, epochs, masks=True)
-    return args.runs_root / f"{NAME}-{args.scale}" / "mask"
+    return run_folder(args, NAME, "mask")
 
 
 def _per_group(args: argparse.Namespace) -> int:
@@ -127,7 +133,7 @@ def _placement_data(args: argparse.Namespace) -> Path:
 
 def _config(args: argparse.Namespace, scale) -> dict:
     data = _placement_data(args)
-    base = recipe_config(args, scale, data) if (data / INDEX_NAME).is_file() else {
+    base = recipe_config(args, scale, data) if index_path(data).is_file() else {
         "scale": args.scale, "seed": args.seed, "model": args.model}
     return {**base, "per_group": _per_group(args), "train_per_group": _per_group(args) // 2}
 

@@ -22,9 +22,10 @@ import numpy as np
 from goalrl.core.results import Row, write_results
 from goalrl.experiments.stability import (
     ensure_data,
-    parse_args,
     recipe_config,
+    run_folder,
     scale_of,
+    stability_parser,
     train_eval,
 )
 from goalrl.vision.cam import save_cam_figure
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
                      analysis_size=min(scale.render_size, 128), limit=limit)
     summary = result.summary()
     rows = [_row(LABELS[name], summary[name]) for name in LABELS]
-    figure = args.out_dir / f"{NAME}.png"
+    figure = args.results / f"{NAME}.png"
     _figure(result, figure, np.random.default_rng(args.seed))
     extra = _extra(result, run, figure)
     for row in rows:
@@ -58,27 +59,28 @@ def main(argv: list[str] | None = None) -> int:
     write_results(
         NAME, rows, title="CAM of the unstable class vs optical flow of the collapse",
         config={**recipe_config(args, scale, data), "run": str(run), "limit": limit},
-        wall_time_s=time.perf_counter() - start, notes=_notes(extra), out_dir=args.out_dir,
+        wall_time_s=time.perf_counter() - start, notes=_notes(extra), out_dir=args.results,
         extra=extra,
     )
     return 0
 
 
 def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, Path | None, int | None]:
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--run", type=Path, default=None)
-    pre.add_argument("--limit", type=int, default=None, help="at most N unstable test scenes")
-    known, rest = pre.parse_known_args(argv)
-    return parse_args(__doc__.splitlines()[0], rest), known.run, known.limit
+    p = stability_parser(__doc__.splitlines()[0])
+    p.add_argument("--run", type=Path, default=None,
+                   help="a trained RGB model run (default: the generalization recipe's, else new)")
+    p.add_argument("--limit", type=int, default=None, help="at most N unstable test scenes")
+    args = p.parse_args(argv)
+    return args, args.run, args.limit
 
 
 def _model_run(args: argparse.Namespace, data: Path, epochs: int) -> Path:
     """The generalization recipe's RGB run of this scale, or a new one trained here."""
-    shared = args.runs_root / f"stability_generalization-{args.scale}" / "rgb"
+    shared = run_folder(args, "stability_generalization", "rgb")
     if (shared / CHECKPOINT_NAME).is_file():
         return shared
     train_eval(args, data, "rgb", NAME, None, None, epochs)
-    return args.runs_root / f"{NAME}-{args.scale}" / "rgb"
+    return run_folder(args, NAME, "rgb")
 
 
 def _row(label: str, s: dict[str, float]) -> Row:

@@ -22,6 +22,7 @@ from goalrl.experiments.stability import (
     parse_args,
     percent,
     recipe_config,
+    run_folder,
     scale_of,
     train_many,
 )
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, extra = [], {}
     for spec, label, report in zip(specs, DIRECTIONS, reports, strict=True):
         train_groups, test_groups = spec.train_groups, spec.test_groups
-        run = args.runs_root / f"{NAME}-{args.scale}" / spec.run_name
+        run = run_folder(args, NAME, spec.run_name)
         # Also the same model on its own groups' test split (how much is lost in transfer).
         own = evaluate_run(run, data, train_groups, progress=False)
         evaluate_run(run, data, test_groups, progress=False)  # leave eval.json = the transfer test
@@ -58,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     write_results(
         NAME, rows, title="Cross-group stability prediction: accuracy (%)",
         config=recipe_config(args, scale, data), wall_time_s=time.perf_counter() - start,
-        notes=_notes(scale), out_dir=args.out_dir, extra=extra,
+        notes=_notes(scale), out_dir=args.results, extra=extra,
     )
     return 0
 

@@ -21,10 +21,10 @@ from goalrl.experiments.stability import (
     Spec,
     ensure_data,
     paper_value,
-    parse_args,
     percent,
     recipe_config,
     scale_of,
+    stability_parser,
     train_many,
 )
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -45,14 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(_mean_row(rows))
     points = {scale.per_group // 2: rgb, **dict(zip(curve, smaller, strict=True))}
     if curve:
-        _plot_curve(points, args.out_dir / f"{NAME}_curve.png")
+        _plot_curve(points, args.results / f"{NAME}_curve.png")
     for row in rows:
         print(f"{row.label:<14} RGB {row.ours['RGB']:5.1f}  mask {row.ours['mask']:5.1f}  "
               f"paper {row.paper['RGB']}")
     write_results(
         NAME, rows, title="Generalization: one model for all 16 groups, test accuracy (%) per group",
         config={**recipe_config(args, scale, data), "curve": curve},
-        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.out_dir,
+        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
         extra={"train_time_s": {"rgb": rgb["train_time_s"], "mask": mask["train_time_s"]},
                "history": {"rgb": rgb["history"], "mask": mask["history"]},
                "curve": {str(n): {"accuracy": r["accuracy"],
@@ -63,13 +63,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parse(argv: list[str] | None) -> tuple:
-    import argparse
-
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--curve", default="")
-    known, rest = pre.parse_known_args(argv)
-    curve = [int(x) for x in known.curve.split(",") if x.strip()]
-    return parse_args(__doc__.splitlines()[0], rest), curve
+    p = stability_parser(__doc__.splitlines()[0])
+    p.add_argument("--curve", default="",
+                   help="comma-separated smaller train scenes per group (an accuracy-vs-data curve)")
+    args = p.parse_args(argv)
+    return args, [int(x) for x in args.curve.split(",") if x.strip()]
 
 
 def _row(group: str, rgb: dict, mask: dict) -> Row:

@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     write_results(
         NAME, rows, title="Intra-group stability prediction: accuracy (%) per scene group",
         config=recipe_config(args, scale, data), wall_time_s=time.perf_counter() - start,
-        notes=_notes(scale), out_dir=args.out_dir,
+        notes=_notes(scale), out_dir=args.results,
         extra={"reports": {g: _slim(r) for g, r in reports.items()}},
     )
     return 0

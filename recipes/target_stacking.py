@@ -8,7 +8,7 @@ Finished runs are reused (same config -> same result), so a sweep can be resumed
 ``--blocks`` / ``--variants``; the table holds every cell that has all its seeds. Paper scale
 writes results/target_stacking_paper.{json,md}, the other scales results/target_stacking.{json,md}.
 
-    python recipes/target_stacking.py --scale paper --blocks 2 --variants gdqn+dt+her
+    python recipes/target_stacking.py --scale paper --blocks 2 --variants gdqn+dt+her [--workers 2]
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ import torch
 
 from goalrl.agents.config import TrainConfig
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.runs import recipe_parser, run_seeds
+from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.runs import run_grid
 
 NAME = "target_stacking"
 # variant -> (agent, reward, her)
@@ -73,12 +74,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
     missing: list[str] = []
     seeds = list(range(args.seeds))
+    configs = {f"{n} blocks {v}": config_for(args.scale, v, n) for n in blocks for v in variants}
+    summaries = run_grid(configs, seeds, Path(args.runs) / f"{NAME}_{args.scale}",
+                         workers=args.workers, executor=args.executor,
+                         progress=not args.no_progress, reuse_only=args.reuse_only)
     for n in blocks:
         for variant in variants:
-            cfg = config_for(args.scale, variant, n)
-            s = run_seeds(cfg, seeds, Path(args.runs) / f"{NAME}_{args.scale}",
-                          label=f"{n} blocks {variant}", progress=not args.no_progress,
-                          reuse_only=args.reuse_only)
+            cfg, s = configs[f"{n} blocks {variant}"], summaries[f"{n} blocks {variant}"]
             if s is None:
                 missing.append(f"{n} blocks {variant}")
                 continue

@@ -33,8 +33,8 @@ def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 @pytest.mark.parametrize("name", list(RECIPES))
 def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe) -> None:
     recipe = load_recipe(name)
-    argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs-root",
-            str(roots["runs"]), "--out-dir", str(roots["out"])]
+    argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs",
+            str(roots["runs"]), "--results", str(roots["out"])]
     assert recipe.main(argv) == 0
     payload = json.loads((roots["out"] / f"{name}.json").read_text())
     assert len(payload["rows"]) == RECIPES[name]
@@ -54,10 +54,22 @@ def test_paper_tables_and_scale_overrides() -> None:
     assert len(SCENE_GROUPS) == 16
 
 
+def test_shared_flags_defaults_old_spellings_and_model_choice(capsys) -> None:
+    args = parse_args("x", [])
+    assert (args.runs, args.results, args.workers, args.executor) == (
+        Path("runs"), Path("results"), 1, "local")
+    old = parse_args("x", ["--runs-root", "r", "--out-dir", "o", "--jobs", "2"])  # hidden aliases
+    assert (old.runs, old.results, old.workers) == (Path("r"), Path("o"), 2)
+    assert parse_args("x", ["--model", "resnet"]).model == "resnet"
+    with pytest.raises(SystemExit):
+        parse_args("x", ["--model", "alexnet"])
+    assert "unknown model 'alexnet'; choose one of resnet, vgg" in capsys.readouterr().err
+
+
 def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path, load_recipe) -> None:
     recipe = load_recipe("single_block_stacking")
-    argv = ["--scale", "smoke", "--data-root", str(tmp_path / "data"), "--runs-root",
-            str(tmp_path / "runs"), "--out-dir", str(tmp_path / "results")]
+    argv = ["--scale", "smoke", "--data-root", str(tmp_path / "data"), "--runs",
+            str(tmp_path / "runs"), "--results", str(tmp_path / "results")]
     assert recipe.main(argv) == 0
     payload = json.loads((tmp_path / "results" / "single_block_stacking.json").read_text())
     assert [r["label"] for r in payload["rows"]][-1] == "all candidates"

@@ -1,8 +1,8 @@
-"""Run one config over several seeds and aggregate, for the recipes (mean and spread over seeds)."""
+"""Seed sweeps of RL runs for the recipes: cells of (config, seed), reuse of finished runs, and
+the mean and spread over seeds."""
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import statistics
@@ -12,8 +12,10 @@ from typing import Any
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import run_title, train
+from goalrl.experiments.cells import run_cells
 
-SCALES = ("smoke", "default", "paper")
+RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
+            "cpu_time_s", "steps_per_s", "seed")  # per-run results a sweep keeps
 
 
 @dataclasses.dataclass
@@ -30,28 +32,67 @@ class SeedSummary:
     runs: list[dict[str, Any]]
 
 
+@dataclasses.dataclass(frozen=True)
+class RunCell:
+    """One training run of a sweep (a cell): its config (seed included) and run folder."""
+
+    cfg: TrainConfig
+    out: Path
+    progress: bool = False
+
+
+def train_cell(cell: RunCell) -> dict[str, Any]:
+    """Train one cell; its headline results (the keys ``summarize_seeds`` reads)."""
+    return _headline(train(cell.cfg, cell.out, progress=cell.progress))
+
+
+def finished_cell(cell: RunCell) -> dict[str, Any] | None:
+    """The headline results of the cell's finished run of the same config, else None."""
+    res = cached_result(cell.cfg, cell.out)
+    return None if res is None else _headline(res)
+
+
+def _headline(res: dict[str, Any]) -> dict[str, Any]:
+    return {k: res.get(k) for k in RUN_KEYS}
+
+
+def run_dir(root: Path, label: str, seed: int) -> Path:
+    """``root/<label>/seed<S>`` with the label made a folder name."""
+    return Path(root) / label.replace(" ", "_").replace("+", "-") / f"seed{seed}"
+
+
+def run_grid(
+    configs: dict[str, TrainConfig], seeds: Sequence[int], root: Path, *, workers: int = 1,
+    executor: str = "local", progress: bool = True, reuse_only: bool = False,
+) -> dict[str, SeedSummary | None]:
+    """Train every labelled config once per seed (``root/<label>/seed<S>``) as cells; aggregate.
+
+    The cells run through ``goalrl.experiments.cells.run_cells`` (``workers`` processes or Ray
+    tasks, same results either way); finished runs with the same config are reused.
+    ``reuse_only`` trains nothing: a label with an unfinished seed maps to None.
+    """
+    progress = progress and workers == 1 and executor == "local"  # one bar at a time
+    grid = {label: [RunCell(dataclasses.replace(cfg, seed=s), run_dir(root, label, s), progress)
+                    for s in seeds] for label, cfg in configs.items()}
+    cells = [c for row in grid.values() for c in row]
+    results = [finished_cell(c) for c in cells] if reuse_only else run_cells(
+        train_cell, cells, workers=workers, executor=executor, finished=finished_cell)
+    out: dict[str, SeedSummary | None] = {}
+    it = iter(results)
+    for label, row in grid.items():
+        runs = [next(it) for _ in row]
+        out[label] = summarize_seeds(label, runs) if all(r is not None for r in runs) else None  # type: ignore[arg-type]
+    return out
+
+
 def run_seeds(
     cfg: TrainConfig, seeds: Sequence[int], root: Path, *, label: str | None = None,
-    progress: bool = True, reuse_only: bool = False,
+    progress: bool = True, reuse_only: bool = False, workers: int = 1, executor: str = "local",
 ) -> SeedSummary | None:
-    """Train ``cfg`` once per seed under ``root/<label>/seed<S>``; aggregate the results.
-
-    Finished runs with the same config are reused; ``reuse_only`` trains nothing and returns None
-    when some seed has no finished run.
-    """
+    """``run_grid`` of one config (label: its run title); None when ``reuse_only`` finds a gap."""
     label = label or run_title(cfg)
-    runs = []
-    for seed in seeds:
-        out = root / label.replace(" ", "_").replace("+", "-") / f"seed{seed}"
-        run_cfg = dataclasses.replace(cfg, seed=seed)
-        res = cached_result(run_cfg, out)
-        if res is None and reuse_only:
-            return None
-        res = res or train(run_cfg, out, progress=progress)
-        keys = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch",
-                "wall_time_s", "cpu_time_s", "steps_per_s", "seed")
-        runs.append({k: res.get(k) for k in keys})
-    return summarize_seeds(label, runs)
+    return run_grid({label: cfg}, seeds, root, workers=workers, executor=executor,
+                    progress=progress, reuse_only=reuse_only)[label]
 
 
 def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
@@ -60,7 +101,11 @@ def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     res = json.loads(path.read_text())
-    return res if res.get("config") == cfg.resolved().to_dict() else None
+    old, now = res.get("config") or {}, cfg.resolved().to_dict()
+    # a field added since the run finished matches when the new config keeps its default
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    now = {k: v for k, v in now.items() if k in old or v != defaults.get(k, dataclasses.MISSING)}
+    return res if old == now else None
 
 
 def summarize_seeds(label: str, runs: list[dict[str, Any]]) -> SeedSummary:
@@ -77,17 +122,3 @@ def summarize_seeds(label: str, runs: list[dict[str, Any]]) -> SeedSummary:
         wall_time_s=sum(r["wall_time_s"] for r in runs),
         runs=runs,
     )
-
-
-def recipe_parser(description: str) -> argparse.ArgumentParser:
-    """The shared command line of the RL recipes."""
-    p = argparse.ArgumentParser(description=description)
-    p.add_argument("--scale", choices=SCALES, default="default",
-                   help="smoke (seconds), default (a fraction of the paper's steps), paper")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per cell (>= 3 for a spread)")
-    p.add_argument("--runs", default="runs", help="folder for the per-run outputs")
-    p.add_argument("--results", default="results", help="folder for <name>.json / .md")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--reuse-only", action="store_true",
-                   help="train nothing: tabulate the cells whose runs have all finished")
-    return p

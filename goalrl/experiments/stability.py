@@ -3,7 +3,8 @@
 All stability recipes of one scale share one dataset with all 16 scene groups,
 ``<data-root>/stability-<scale>`` (generated once through ``goalrl data generate``, then reused), so
 the intra-group, cross-group, generalization and CAM recipes see the same fixed 50/50 split, as in
-the paper. Runs go to ``<runs-root>/<recipe>-<scale>/<run name>``.
+the paper. Runs go to ``<runs>/<recipe>-<scale>/<run name>``; each model is a cell of
+``goalrl.experiments.cells`` (``--workers`` processes or ``--executor ray`` tasks).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from goalrl.experiments.cells import run_cells
+from goalrl.experiments.cli import recipe_parser
 from goalrl.towers.sampling import SCENE_GROUPS
 
 
@@ -67,23 +70,14 @@ def paper_value(table: dict[str, tuple[float, ...]], group: str) -> float | None
     return table[variant][BLOCKS.index(int(n))]
 
 
+def stability_parser(description: str) -> argparse.ArgumentParser:
+    """The recipe parser with the stability flags; a recipe adds its own flags, then parses."""
+    return recipe_parser(description, scales=tuple(SCALES), seeds=False, stability=True)
+
+
 def parse_args(description: str, argv: list[str] | None = None) -> argparse.Namespace:
-    """The options every stability recipe takes."""
-    p = argparse.ArgumentParser(description=description)
-    p.add_argument("--scale", choices=sorted(SCALES), default="default")
-    p.add_argument("--seed", type=int, default=0, help="dataset and training seed")
-    p.add_argument("--model", choices=["vgg", "resnet"], default="vgg")
-    p.add_argument("--workers", type=int, default=1, help="dataset generation processes")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads per model")
-    p.add_argument("--jobs", type=int, default=1, help="models trained at once (processes)")
-    p.add_argument("--reuse", action="store_true", help="evaluate finished runs of equal config")
-    p.add_argument("--data-root", type=Path, default=Path("data"))
-    p.add_argument("--data", type=Path, default=None, help="use this dataset folder as it is")
-    p.add_argument("--runs-root", type=Path, default=Path("runs"))
-    p.add_argument("--out-dir", type=Path, default=Path("results"))
-    p.add_argument("--per-group", type=int, default=None, help="override the scale's scenes/group")
-    p.add_argument("--epochs", type=int, default=None, help="override the scale's epochs")
-    return p.parse_args(argv)
+    """The options every stability recipe takes (``stability_parser`` parsed)."""
+    return stability_parser(description).parse_args(argv)
 
 
 def scale_of(args: argparse.Namespace) -> Scale:
@@ -113,7 +107,8 @@ def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
     index = index_path(out)
     if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
         return out
-    generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers)
+    generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers,
+                     executor=args.executor, progress=not args.no_progress)
     return out
 
 
@@ -134,22 +129,24 @@ class Spec:
     train_per_group: int | None = None
 
 
+@dataclass(frozen=True)
+class FitCell:
+    """One model to train (a cell): its vision TrainConfig, and whether an equal run is reused."""
+
+    config: Any
+    reuse: bool
+
+
 def train_many(
     args: argparse.Namespace, data: Path, recipe: str, specs: list[Spec]
 ) -> list[dict[str, Any]]:
-    """Train every spec (``--jobs`` processes at once) and return their test evaluations, in order.
+    """Train every spec as a cell (``--workers`` / ``--executor``); their test evaluations, in order.
 
     Each report is ``eval.json`` plus ``train_time_s`` and ``history``. With ``--reuse`` a run
     folder whose config.json equals the new config is evaluated as it is instead of retrained.
     """
-    cfgs = [_config(args, data, recipe, spec) for spec in specs]
-    jobs = min(getattr(args, "jobs", 1), len(cfgs))
-    if jobs <= 1:
-        return [_fit_timed(cfg, getattr(args, "reuse", False)) for cfg in cfgs]
-    from multiprocessing import get_context
-
-    with get_context("spawn").Pool(jobs) as pool:
-        return pool.starmap(_fit_timed, [(cfg, args.reuse) for cfg in cfgs], chunksize=1)
+    cells = [FitCell(_config(args, data, recipe, spec), args.reuse) for spec in specs]
+    return run_cells(fit_cell, cells, workers=args.workers, executor=args.executor)
 
 
 def train_eval(
@@ -163,34 +160,41 @@ def train_eval(
     masks: bool = False,
     train_per_group: int | None = None,
 ) -> dict[str, Any]:
-    """Train one model in this process (run ``<runs-root>/<recipe>-<scale>/<run_name>``)."""
+    """Train one model (run ``<runs>/<recipe>-<scale>/<run_name>``) as a one-cell ``train_many``."""
     spec = Spec(run_name, train_groups, test_groups, epochs, masks, train_per_group)
-    return _fit_timed(_config(args, data, recipe, spec), getattr(args, "reuse", False))
+    return train_many(args, data, recipe, [spec])[0]
+
+
+def run_folder(args: argparse.Namespace, recipe: str, run_name: str) -> Path:
+    """``<runs>/<recipe>-<scale>/<run_name>``: where a recipe's model run lives."""
+    return Path(args.runs) / f"{recipe}-{args.scale}" / run_name
 
 
 def _config(args: argparse.Namespace, data: Path, recipe: str, spec: Spec) -> Any:
     from goalrl.vision.config import TrainConfig
 
     return TrainConfig(
-        data=str(data), out=str(args.runs_root / f"{recipe}-{args.scale}" / spec.run_name),
+        data=str(data), out=str(run_folder(args, recipe, spec.run_name)),
         model=args.model, train_groups=spec.train_groups, test_groups=spec.test_groups,
         train_per_group=spec.train_per_group, epochs=spec.epochs,
         image_size=scale_of(args).image_size, masks=spec.masks, seed=args.seed,
         threads=args.threads, eval_every=max(1, spec.epochs // 6),
-        progress=getattr(args, "jobs", 1) <= 1,
+        progress=not args.no_progress and args.workers <= 1 and args.executor == "local",
         extra={"recipe": recipe, "scale": args.scale},
     )
 
 
-def _fit_timed(cfg: Any, reuse: bool) -> dict[str, Any]:
+def fit_cell(cell: FitCell) -> dict[str, Any]:
+    """Train (or, reusing, evaluate) one model; its eval report with train time and history."""
     from dataclasses import asdict
 
     from goalrl.vision.predict import evaluate_run
     from goalrl.vision.train import fit
 
+    cfg = cell.config
     run = Path(cfg.out)
     start = time.perf_counter()
-    if reuse and (run / "config.json").is_file() and _same(run, asdict(cfg)):
+    if cell.reuse and (run / "config.json").is_file() and _same(run, asdict(cfg)):
         report = evaluate_run(run, cfg.data, cfg.test_groups, progress=False)
     else:
         report = fit(cfg)
@@ -201,7 +205,7 @@ def _fit_timed(cfg: Any, reuse: bool) -> dict[str, Any]:
 
 def _same(run: Path, config: dict[str, Any]) -> bool:
     old = json.loads((run / "config.json").read_text())
-    ignore = {"progress"}
+    ignore = {"progress", "device"}  # how a run was shown and where it ran, not what it trained
     return {k: v for k, v in old.items() if k not in ignore} == {
         k: v for k, v in config.items() if k not in ignore
     }

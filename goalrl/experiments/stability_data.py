@@ -3,7 +3,8 @@
 ``generate_dataset`` builds (or resumes) the shared 16-group dataset; the writer grows every group
 evenly, so a stopped run can be made usable with ``--rebuild-index`` (``index_finished``).
 
-    python recipes/goalrl.experiments.stability_data.py OUT --per-group N --image-size PX --seed S --workers W
+    python -m goalrl.experiments.stability_data OUT --per-group N --image-size PX --seed S --workers W
+        [--executor local|ray]
 """
 
 from __future__ import annotations
@@ -12,17 +13,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from goalrl.towers.executors import EXECUTORS
 from goalrl.towers.sampling import SCENE_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate, index_finished
 
 
 def generate_dataset(
     root: Path, per_group: int, image_size: int, seed: int, workers: int,
-    groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True,
+    groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True, executor: str = "local",
 ) -> None:
-    """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px into ``root``."""
+    """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px into ``root``
+    with ``workers`` processes (``executor="ray"``: Ray tasks)."""
     config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed)
-    generate(root, config, workers=workers, progress=progress)
+    generate(root, config, workers=workers, executor=executor, progress=progress)
 
 
 def main() -> int:
@@ -31,14 +34,15 @@ def main() -> int:
     p.add_argument("--per-group", type=int, required=True)
     p.add_argument("--image-size", type=int, required=True)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1, help="scenes generated at once")
+    p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
     p.add_argument("--rebuild-index", action="store_true",
                    help="only index the scenes finished so far (a stopped run)")
     a = p.parse_args()
     if a.rebuild_index:
         print(f"{index_finished(a.out)} rows")
         return 0
-    generate_dataset(a.out, a.per_group, a.image_size, a.seed, a.workers)
+    generate_dataset(a.out, a.per_group, a.image_size, a.seed, a.workers, executor=a.executor)
     return 0
 
 

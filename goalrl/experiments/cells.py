@@ -1,0 +1,90 @@
+"""Run a recipe's cells: in this process, in a local process pool, or as Ray tasks.
+
+A cell is one unit of a recipe's sweep (a seed x variant x group): a picklable spec handed to a
+top-level function. Cells are seeded and deterministic, so the executor changes only where they
+run, never what they return; results come back in cell order. A cell whose result is already on
+disk (``finished(spec)`` returns it) is not run again.
+
+    results = run_cells(train_cell, specs, workers=2, executor="local", finished=finished_cell)
+
+``executor="local"`` with ``workers=1`` runs the cells one after another in this process; more
+workers start a ``spawn`` process pool. ``executor="ray"`` runs each cell as a Ray task: on the
+cluster at ``RAY_ADDRESS`` when set, else on a local Ray with ``workers`` CPUs (as the dataset
+generator does, ``goalrl.towers.executors``). Workers use one torch thread each.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, TypeVar
+
+from goalrl.core.threads import set_threads
+from goalrl.towers.executors import EXECUTORS, _exit_with, _init_ray
+
+S = TypeVar("S")
+R = TypeVar("R")
+
+__all__ = ["EXECUTORS", "run_cells"]
+
+
+def run_cells(
+    fn: Callable[[S], R], specs: Sequence[S], *, workers: int = 1, executor: str = "local",
+    finished: Callable[[S], R | None] | None = None,
+) -> list[R]:
+    """``[fn(spec) for spec in specs]``, run by ``executor`` on ``workers``; finished cells reused."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; choose {' or '.join(EXECUTORS)}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    done = [finished(s) if finished is not None else None for s in specs]
+    todo = [i for i, r in enumerate(done) if r is None]
+    fresh = _execute(fn, [specs[i] for i in todo], workers, executor) if todo else []
+    for i, result in zip(todo, fresh, strict=True):
+        done[i] = result
+    return done  # type: ignore[return-value]  # every None was filled above
+
+
+def _execute(fn: Callable[[S], R], specs: list[S], workers: int, executor: str) -> list[R]:
+    if executor == "ray":
+        return _run_ray(fn, specs, workers)
+    if workers == 1 or len(specs) == 1:
+        return [fn(s) for s in specs]
+    return _run_pool(fn, specs, min(workers, len(specs)))
+
+
+def _run_pool(fn: Callable[[S], R], specs: list[S], workers: int) -> list[R]:
+    # spawn: workers start clean (no inherited engine clients, torch threads or locks).
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(workers, ctx, initializer=_start_worker,
+                             initargs=(os.getpid(),)) as pool:
+        return list(pool.map(fn, specs))
+
+
+def _start_worker(parent: int) -> None:
+    """Pool initializer: one torch thread; exit when the driver dies."""
+    _one_thread()
+    _exit_with(parent)
+
+
+def _run_ray(fn: Callable[[S], R], specs: list[S], workers: int) -> list[R]:
+    import ray
+
+    started = _init_ray(ray, workers)
+    try:
+        task = ray.remote(num_cpus=1)(_ray_cell)
+        return list(ray.get([task.remote(fn, s) for s in specs]))
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _ray_cell(fn: Callable[[Any], Any], spec: Any) -> Any:
+    _one_thread()
+    return fn(spec)
+
+
+def _one_thread() -> None:
+    set_threads(1)
