@@ -23,6 +23,7 @@ from goalrl.core.io import atomic_write_text
 SCHEMA_VERSION = 1
 DENSITY = 500.0  # kg/m^3: dry wood
 OVERLAP_TOLERANCE = 1e-3  # m: interpenetration allowed between touching blocks
+MAX_BLOCKS = 1000  # blocks a scene file may hold (validation is quadratic in them)
 GROUND_TOLERANCE = 1e-6  # m: how far a block bottom may sit below z = 0
 
 Vec3 = tuple[float, float, float]
@@ -81,7 +82,14 @@ class Block:
             raise ValueError(f"unknown block keys: {sorted(unknown)}")
         if "center" not in data or "size" not in data:
             raise ValueError("a block needs 'center' and 'size'")
-        return cls(center=data["center"], size=data["size"], yaw=data.get("yaw", 0.0))
+        for name in ("center", "size"):
+            value = data[name]
+            if not isinstance(value, list) or not all(_is_number(v) for v in value):
+                raise ValueError(f"{name} must be 3 numbers, got {_short(value)}")
+        yaw = data.get("yaw", 0.0)
+        if not _is_number(yaw):
+            raise ValueError(f"yaw must be a number, got {_short(yaw)}")
+        return cls(center=data["center"], size=data["size"], yaw=yaw)
 
 
 @dataclass(frozen=True)
@@ -154,18 +162,26 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scene:
+        """The scene ``data`` describes, validated (``validate``): JSON numbers only, at most
+        ``MAX_BLOCKS`` blocks; ValueError naming the first offending block and its problem."""
         if not isinstance(data, dict) or not isinstance(data.get("blocks"), list):
             raise ValueError("a scene needs a 'blocks' list")
         version = data.get("schema_version", SCHEMA_VERSION)
         if version != SCHEMA_VERSION:
             raise ValueError(f"unsupported scene schema_version {version} (expected {SCHEMA_VERSION})")
+        if len(data["blocks"]) > MAX_BLOCKS:
+            raise ValueError(f"a scene holds at most {MAX_BLOCKS} blocks, "
+                             f"got {len(data['blocks'])}")
+        meta = data.get("meta", {})
+        if not isinstance(meta, dict):
+            raise ValueError(f"a scene's 'meta' must be an object, got {type(meta).__name__}")
         blocks = []
         for i, bd in enumerate(data["blocks"]):
             try:
                 blocks.append(Block.from_dict(bd))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise ValueError(f"block {i}: {exc}") from exc
-        return cls(blocks=tuple(blocks), meta=dict(data.get("meta", {})))
+        return cls(blocks=tuple(blocks), meta=dict(meta)).validate()
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -176,6 +192,8 @@ class Scene:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ValueError(f"malformed scene JSON: {exc}") from exc
+        except RecursionError:
+            raise ValueError("malformed scene JSON: nested too deeply") from None
         return cls.from_dict(data)
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -184,10 +202,14 @@ class Scene:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Scene:
+        """Read and validate a scene file; ValueError ``<path>: <problem>`` on bad content."""
         p = Path(path)
         if not p.exists():
             raise FileNotFoundError(f"scene file not found: {p}")
-        return cls.from_json(p.read_text())
+        try:
+            return cls.from_json(p.read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{p}: {exc}") from None
 
 
 def penetration_depth(a: Block, b: Block) -> float:
@@ -197,10 +219,16 @@ def penetration_depth(a: Block, b: Block) -> float:
     test on the footprints.
     """
     z_overlap = min(a.top, b.top) - max(a.bottom, b.bottom)
-    if z_overlap <= 0:
+    if z_overlap <= 0 or _circles_apart(a, b):
         return 0.0
     xy_overlap = _footprint_overlap(a.footprint(), b.footprint())
     return max(0.0, min(z_overlap, xy_overlap))
+
+
+def _circles_apart(a: Block, b: Block) -> bool:
+    """True when the footprints' circumscribed circles do not meet (a cheap early out)."""
+    reach = (math.hypot(a.size[0], a.size[1]) + math.hypot(b.size[0], b.size[1])) / 2
+    return math.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1]) >= reach
 
 
 def _footprint_overlap(pa: np.ndarray, pb: np.ndarray) -> float:
@@ -225,6 +253,17 @@ def _check_block(i: int, b: Block) -> None:
         raise ValueError(f"block {i}: below the ground (bottom at z = {b.bottom:.4g} m)")
 
 
+def _is_number(value: object) -> bool:
+    """A JSON number: int or float, not bool (``float('1')`` and ``True`` are not numbers)."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _short(value: object, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _axis_aligned(yaw: float, tol: float = 1e-9) -> bool:
     r = math.remainder(yaw, math.pi / 2)
     return abs(r) <= tol
@@ -232,11 +271,11 @@ def _axis_aligned(yaw: float, tol: float = 1e-9) -> bool:
 
 def _vec3(value: Iterable[float] | Sequence[float], name: str) -> Vec3:
     if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be 3 numbers, got {value!r}")
+        raise ValueError(f"{name} must be 3 numbers, got {_short(value)}")
     try:
         vals = tuple(float(v) for v in value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be 3 numbers, got {value!r}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name} must be 3 numbers, got {_short(value)}") from exc
     if len(vals) != 3:
         raise ValueError(f"{name} must be 3 numbers, got {len(vals)}")
     return (vals[0], vals[1], vals[2])

@@ -131,3 +131,80 @@ def test_mass_and_shapes() -> None:
     assert scene.centers.shape == scene.sizes.shape == (2, 3)
     assert Scene().centers.shape == (0, 3)
     assert json.loads(Scene().to_json())["blocks"] == []
+
+
+def block_json(center: str, size: str = "[1, 1, 1]", extra: str = "") -> str:
+    return f'{{"blocks": [{{"center": {center}, "size": {size}{extra}}}]}}'
+
+
+BIG = "1" + "0" * 400  # a JSON integer no float holds
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (block_json('["1", 0, 0.5]'), "block 0: center must be 3 numbers, got ['1', 0, 0.5]"),
+        (block_json("[0, 0, 0.5]", "[1, true, 1]"),
+         "block 0: size must be 3 numbers, got [1, True, 1]"),
+        (block_json("[0, 0, 0.5]", extra=', "yaw": "0.3"'),
+         "block 0: yaw must be a number, got '0.3'"),
+        (block_json("[0, 0, 0.5]", extra=', "yaw": null'),
+         "block 0: yaw must be a number, got None"),
+        (block_json("[0, 0, NaN]"), "block 0: center, size and yaw must be finite numbers"),
+        (block_json("[0, 0, 0.5]", "[1, Infinity, 1]"),
+         "block 0: center, size and yaw must be finite numbers"),
+        (block_json("[0, 0, 0.5]", "[1, 1e999, 1]"),
+         "block 0: center, size and yaw must be finite numbers"),
+        (block_json("[0, 0, 0.5]", extra=f', "yaw": {BIG}'),
+         "block 0: int too large to convert to float"),
+        (block_json(f"[0, 0, {BIG}]"),
+         f"block 0: center must be 3 numbers, got [0, 0, {BIG[:70]}..."),
+        (block_json("[0, 0, 0.5]", "[1, 0, 1]"),
+         "block 0: size must be positive, got (1.0, 0.0, 1.0)"),
+        (block_json("[0, 0, 0.5]", "[1, -1, 1]"),
+         "block 0: size must be positive, got (1.0, -1.0, 1.0)"),
+        (block_json("[0, 0, 0.25]"), "block 0: below the ground (bottom at z = -0.25 m)"),
+        ('{"blocks": [{"center": [0, 0, 0.5], "size": [3, 1, 1]}, '
+         '{"center": [2.5, 0, 0.5], "size": [3, 1, 1]}]}',
+         "block 1 interpenetrates block 0 by 0.5 m (tolerance 0.001 m)"),
+        ('{"blocks": [], "meta": [1, 2]}', "a scene's 'meta' must be an object, got list"),
+        ('{"blocks": [' + ", ".join(["{}"] * 1001) + "]}",
+         "a scene holds at most 1000 blocks, got 1001"),
+        ("[" * 100_000, "malformed scene JSON: nested too deeply"),
+    ],
+)
+def test_from_json_validates_at_load_time(text: str, message: str) -> None:
+    with pytest.raises(ValueError) as err:
+        Scene.from_json(text)
+    assert str(err.value) == message
+
+
+def test_load_names_the_file_the_block_and_the_problem(tmp_path: Path) -> None:
+    path = tmp_path / "scene.json"
+    path.write_text('{"blocks": [{"center": [0, 0, 0.5], "size": [3, 1, 1]}, '
+                    '{"center": [0, 0, 1.5], "size": [3, 1, 1]}, '
+                    '{"center": [0.5, 0, 1.5], "size": [1, 1, 1]}]}')
+    with pytest.raises(ValueError) as err:
+        Scene.load(path)
+    assert str(err.value) == f"{path}: block 2 interpenetrates block 1 by 1 m (tolerance 0.001 m)"
+    path.write_bytes(b"\xff\xfe not text")
+    with pytest.raises(ValueError, match=f"^{path}: 'utf-8' codec can't decode byte 0xff"):
+        Scene.load(path)
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match=f"^{path}: malformed scene JSON: Expecting property"):
+        Scene.load(path)
+
+
+def test_a_large_valid_scene_loads(tmp_path: Path) -> None:
+    """1000 blocks in a row, 1 m apart: every pair is checked, far ones by a cheap early out."""
+    row = Scene(tuple(Block((4.0 * k, 0.0, 0.5), SIZE) for k in range(1000)))
+    row.save(tmp_path / "row.json")
+    assert Scene.load(tmp_path / "row.json") == row
+    touching = Scene(tuple(Block((3.0 * k, 0.0, 0.5), SIZE) for k in range(50)))
+    assert Scene.from_json(touching.to_json()) == touching
+
+
+def test_penetration_depth_is_zero_for_boxes_far_apart() -> None:
+    a = Block((0, 0, 0.5), SIZE)
+    assert penetration_depth(a, Block((3.17, 0, 0.5), SIZE, yaw=0.7)) == 0.0
+    assert penetration_depth(a, Block((1.5, 0, 0.5), SIZE, yaw=math.pi / 2)) == pytest.approx(0.5)
