@@ -40,11 +40,9 @@ def run_cells(
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     done = [finished(s) if finished is not None else None for s in specs]
-    todo = [i for i, r in enumerate(done) if r is None]
-    fresh = _execute(fn, [specs[i] for i in todo], workers, executor) if todo else []
-    for i, result in zip(todo, fresh, strict=True):
-        done[i] = result
-    return done  # type: ignore[return-value]  # every None was filled above
+    todo = [s for s, r in zip(specs, done, strict=True) if r is None]
+    fresh = iter(_execute(fn, todo, workers, executor) if todo else [])
+    return [next(fresh) if r is None else r for r in done]
 
 
 def _execute(fn: Callable[[S], R], specs: list[S], workers: int, executor: str) -> list[R]:

@@ -80,8 +80,8 @@ def run_grid(
     out: dict[str, SeedSummary | None] = {}
     it = iter(results)
     for label, row in grid.items():
-        runs = [next(it) for _ in row]
-        out[label] = summarize_seeds(label, runs) if all(r is not None for r in runs) else None  # type: ignore[arg-type]
+        runs = [r for r in (next(it) for _ in row) if r is not None]
+        out[label] = summarize_seeds(label, runs) if len(runs) == len(row) else None
     return out
 
 
