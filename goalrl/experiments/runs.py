@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.agents.config import TrainConfig
-from goalrl.agents.trainer import run_title, train
+from goalrl.agents.trainer import train
 from goalrl.experiments.cells import run_cells
 
 RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
@@ -83,16 +83,6 @@ def run_grid(
         runs = [r for r in (next(it) for _ in row) if r is not None]
         out[label] = summarize_seeds(label, runs) if len(runs) == len(row) else None
     return out
-
-
-def run_seeds(
-    cfg: TrainConfig, seeds: Sequence[int], root: Path, *, label: str | None = None,
-    progress: bool = True, reuse_only: bool = False, workers: int = 1, executor: str = "local",
-) -> SeedSummary | None:
-    """``run_grid`` of one config (label: its run title); None when ``reuse_only`` finds a gap."""
-    label = label or run_title(cfg)
-    return run_grid({label: cfg}, seeds, root, workers=workers, executor=executor,
-                    progress=progress, reuse_only=reuse_only)[label]
 
 
 def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
