@@ -25,11 +25,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
 from goalrl.core.results import Row, write_results
+from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
 from goalrl.experiments.cells import run_cells
 from goalrl.experiments.cli import recipe_parser
@@ -206,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--blocks", default="2,3", help="comma-separated block counts (2, 3)")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
     rows, extra, robot = [], {}, {}
     blocks = [int(b) for b in args.blocks.split(",")]

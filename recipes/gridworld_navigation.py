@@ -15,11 +15,10 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-import torch
-
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import run_title
 from goalrl.core.results import Row, write_results
+from goalrl.core.threads import set_threads
 from goalrl.experiments.cli import recipe_parser
 from goalrl.experiments.runs import run_grid
 
@@ -39,7 +38,7 @@ def config_for(scale: str, size: int, agent: str) -> TrainConfig:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = recipe_parser(__doc__.splitlines()[0]).parse_args(argv)
-    torch.set_num_threads(1)
+    set_threads(1)
     start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
     seeds = list(range(args.seeds))
     configs = {key: config_for(args.scale, *key) for key in PAPER}

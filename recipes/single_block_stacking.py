@@ -26,28 +26,25 @@ import tempfile
 import time
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from goalrl.core.results import Row, write_results  # noqa: E402
-from goalrl.experiments.stability import (  # noqa: E402
+from goalrl.core.figures import pyplot, save_png
+from goalrl.core.results import Row, write_results
+from goalrl.experiments.stability import (
     recipe_config,
     run_folder,
     scale_of,
     stability_parser,
     train_eval,
 )
-from goalrl.placement import scenes as sb  # noqa: E402
-from goalrl.placement.candidates import CONFIGURATIONS  # noqa: E402
-from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, summarize  # noqa: E402
-from goalrl.robot.recording import record_robot  # noqa: E402
-from goalrl.towers.layout import index_path  # noqa: E402
-from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
-from goalrl.towers.writer import GenerateConfig, generate  # noqa: E402
-from goalrl.vision.predict import predict_images  # noqa: E402
+from goalrl.placement import scenes as sb
+from goalrl.placement.candidates import CONFIGURATIONS
+from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, summarize
+from goalrl.robot.recording import record_robot
+from goalrl.towers.layout import index_path
+from goalrl.towers.placement_groups import PLACEMENT_GROUPS
+from goalrl.towers.writer import GenerateConfig, generate
+from goalrl.vision.predict import predict_images
 
 NAME = "single_block_stacking"
 SHORT = {"horizontal": "H", "vertical": "V"}
@@ -168,6 +165,7 @@ def _overall(results: list[SceneOutcome]) -> Row:
 
 def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:
     """Test photo | candidates by prediction | by ground truth (green stable, red unstable)."""
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
     axes[0].imshow(scene.image)
     axes[0].set_title(f"scene {out.index + 1}")
@@ -181,9 +179,7 @@ def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:
         ax.set_title(title)
     for ax in axes:
         ax.axis("off")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_png(fig, path, dpi=100, bbox_inches="tight")
 
 
 def _record(results: list[SceneOutcome], path: Path) -> dict[str, int]:

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from goalrl.core.figures import pyplot, save_png
 from goalrl.core.results import Row, write_results
 from goalrl.experiments.stability import (
     PAPER_GENERAL,
@@ -89,10 +90,7 @@ def _mean_row(rows: list[Row]) -> Row:
 
 def _plot_curve(points: dict[int, dict], path: Path) -> None:
     """Mean and per-block-count accuracy against training scenes per group."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ns = sorted(points)
     fig, ax = plt.subplots(figsize=(5, 3.5))
@@ -105,11 +103,7 @@ def _plot_curve(points: dict[int, dict], path: Path) -> None:
     ax.set_ylabel("test accuracy (%)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
+    save_png(fig, path, dpi=110, bbox_inches="tight")
 
 
 def _mean_blocks(report: dict, blocks: str) -> float:

@@ -19,10 +19,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-import torch
-
 from goalrl.agents.config import TrainConfig
 from goalrl.core.results import Row, write_results
+from goalrl.core.threads import set_threads
 from goalrl.experiments.cli import recipe_parser
 from goalrl.experiments.runs import run_grid
 
@@ -65,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts")
     p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    set_threads(1)
     blocks = [int(b) for b in args.blocks.split(",")]
     variants = args.variants.split(",")
     unknown = sorted(set(variants) - set(VARIANTS)) + sorted({str(b) for b in blocks} - {"2", "3", "4"})

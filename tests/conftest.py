@@ -10,9 +10,10 @@ from types import ModuleType
 
 import numpy as np
 import pytest
-import torch
 
-torch.set_num_threads(1)
+from goalrl.core.threads import set_threads
+
+set_threads(1)
 
 
 @pytest.fixture

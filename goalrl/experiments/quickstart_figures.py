@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from goalrl.core.figures import pyplot, save_png
+
 TARGET_RGB = np.array([120, 170, 230], dtype=np.float64)  # light blue: target cells
 STATE_RGB = np.array([196, 148, 92], dtype=np.float64)  # wood: occupied cells
 MAX_FRAMES = 24  # at most this many panels in the strip
@@ -47,10 +49,7 @@ def greedy_episode(run_dir: Path, seed: int) -> tuple[list[np.ndarray], np.ndarr
 
 def episode_strip(run_dir: Path, out_png: Path, seed: int = 0) -> bool:
     """Draw one greedy episode of ``run_dir``'s policy as a row of frames; return its success."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     states, goal, success = greedy_episode(Path(run_dir), seed)
     keep = np.unique(np.linspace(0, len(states) - 1, min(len(states), MAX_FRAMES)).round().astype(int))
@@ -64,9 +63,5 @@ def episode_strip(run_dir: Path, out_png: Path, seed: int = 0) -> bool:
         ax.set_xticks([])
         ax.set_yticks([])
     fig.suptitle("success" if success else "not built", fontsize=8)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_png.with_name(f".{out_png.name}.tmp.png")
-    fig.savefig(tmp, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(out_png)
+    save_png(fig, out_png, dpi=100, bbox_inches="tight")
     return success

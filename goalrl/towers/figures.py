@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from goalrl.core.io import atomic_write_bytes
+from goalrl.core.figures import pyplot, save_png
 from goalrl.towers.layout import image_path, load_image, read_index
 
 STABLE_COLOUR = "#1a7f37"
@@ -32,10 +31,7 @@ def contact_sheet(data_dir: str | Path, out_png: str | Path, n: int = 16) -> Pat
     Title colour: green = stable, red = unstable (labels from simulation). Writes ``out_png``
     atomically and returns its path. FileNotFoundError if ``data_dir`` is not a dataset.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
@@ -51,12 +47,7 @@ def contact_sheet(data_dir: str | Path, out_png: str | Path, n: int = 16) -> Pat
         _tile(ax, root, row)
     fig.suptitle(f"{root.name}: {len(chosen)} of {len(rows)} towers (green stable, red unstable)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
-    plt.close(fig)
-    out = Path(out_png)
-    atomic_write_bytes(out, buf.getvalue())
-    return out
+    return save_png(fig, out_png, dpi=DPI, metadata={"Software": None})
 
 
 def _tile(ax: Any, root: Path, row: dict[str, Any]) -> None:

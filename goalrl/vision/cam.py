@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from goalrl.core.figures import pyplot, save_png
 from goalrl.core.recording import (
     STEP,
     VISION_APP,
@@ -78,10 +79,7 @@ def save_cam_figure(
     titles: Sequence[str] | None = None,
 ) -> None:
     """A figure with one row per example: original | CAM (unstable) | optical-flow magnitude."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     n = len(originals)
     fig, axes = plt.subplots(n, 3, figsize=(7.5, 2.5 * n), squeeze=False)
@@ -96,11 +94,7 @@ def save_cam_figure(
                 ax.set_title(["original", "CAM (unstable)", "flow magnitude"][j], fontsize=9)
         if titles is not None:
             axes[i][0].set_ylabel(titles[i], fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
+    save_png(fig, path, dpi=110, bbox_inches="tight")
 
 
 def to_hwc(image: Tensor) -> np.ndarray:
