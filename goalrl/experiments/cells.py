@@ -10,7 +10,7 @@ disk (``finished(spec)`` returns it) is not run again.
 ``executor="local"`` with ``workers=1`` runs the cells one after another in this process; more
 workers start a ``spawn`` process pool. ``executor="ray"`` runs each cell as a Ray task: on the
 cluster at ``RAY_ADDRESS`` when set, else on a local Ray with ``workers`` CPUs (as the dataset
-generator does, ``goalrl.towers.executors``). Workers use one torch thread each.
+generator does, ``goalrl.core.parallel``). Workers use one torch thread each.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
+from goalrl.core.parallel import EXECUTORS, exit_with_parent, init_ray
 from goalrl.core.threads import set_threads
-from goalrl.towers.executors import EXECUTORS, _exit_with, _init_ray
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -64,13 +64,13 @@ def _run_pool(fn: Callable[[S], R], specs: list[S], workers: int) -> list[R]:
 def _start_worker(parent: int) -> None:
     """Pool initializer: one torch thread; exit when the driver dies."""
     _one_thread()
-    _exit_with(parent)
+    exit_with_parent(parent)
 
 
 def _run_ray(fn: Callable[[S], R], specs: list[S], workers: int) -> list[R]:
     import ray
 
-    started = _init_ray(ray, workers)
+    started = init_ray(ray, workers)
     try:
         task = ray.remote(num_cpus=1)(_ray_cell)
         return list(ray.get([task.remote(fn, s) for s in specs]))

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from goalrl.core.flags import RegistryChoice
-from goalrl.towers.executors import EXECUTORS
+from goalrl.core.parallel import EXECUTORS
 
 SCALES = ("smoke", "default", "paper")
 

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from goalrl.towers.executors import EXECUTORS
+from goalrl.core.parallel import EXECUTORS
 from goalrl.towers.sampling import SCENE_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate, index_finished
 

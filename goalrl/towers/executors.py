@@ -13,11 +13,10 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
+from goalrl.core.parallel import exit_with_parent, init_ray
 from goalrl.towers.jobs import GenerateConfig, SceneOutput, generate_scene
 
-EXECUTORS = ("local", "ray")
 INFLIGHT_PER_WORKER = 4  # scenes queued per worker: keeps workers busy, memory bounded
-PARENT_POLL_S = 0.5  # s: how often pool workers check that the driver is still alive
 Job = tuple[str, int, str]  # (group, index, split)
 
 
@@ -35,7 +34,7 @@ def run_jobs(
 def _run_pool(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iterator[SceneOutput]:
     # spawn: workers start clean (no inherited engine clients or threads from the parent).
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(workers, ctx, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(workers, ctx, initializer=exit_with_parent, initargs=(os.getpid(),)) as pool:
         pending: set[Future[SceneOutput]] = set()
         todo = iter(jobs)
         try:
@@ -54,23 +53,10 @@ def _run_pool(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iter
                 fut.cancel()
 
 
-def _exit_with(parent: int) -> None:
-    """Pool initializer: end this worker when ``parent`` dies (kill -9 leaves no orphans)."""
-    import threading
-    import time
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="goalrl-parent-watch").start()
-
-
 def _run_ray(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Iterator[SceneOutput]:
     import ray
 
-    started = _init_ray(ray, workers)
+    started = init_ray(ray, workers)
     try:
         task = ray.remote(num_cpus=1)(generate_scene)
         pending: list[Any] = []
@@ -88,19 +74,3 @@ def _run_ray(config: GenerateConfig, jobs: Sequence[Job], workers: int) -> Itera
     finally:
         if started:
             ray.shutdown()
-
-
-def _init_ray(ray: Any, workers: int) -> bool:
-    """Connect to ``RAY_ADDRESS`` (a cluster) if set, else start a local Ray with ``workers`` CPUs.
-
-    Returns True when this call started Ray (and so must shut it down).
-    """
-    if ray.is_initialized():
-        return False
-    address = os.environ.get("RAY_ADDRESS", "local")
-    options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-    if address == "local":
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
-        options["num_cpus"] = workers
-    ray.init(address=address, **options)
-    return True

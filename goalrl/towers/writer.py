@@ -24,8 +24,9 @@ import numpy as np
 
 from goalrl import __version__
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
+from goalrl.core.parallel import EXECUTORS
 from goalrl.towers import layout
-from goalrl.towers.executors import EXECUTORS, Job, run_jobs
+from goalrl.towers.executors import Job, run_jobs
 from goalrl.towers.jobs import GenerateConfig, SceneOutput, designated_label, scene_id
 
 SPLIT_STREAM = 2**32 - 1  # third entropy word of the split generator (scene indices stay below)
