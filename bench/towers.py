@@ -101,7 +101,7 @@ def statistics(groups: list[str], generators: list[str], draws: int, seed: int) 
 
 def contact_sheets(generators: list[str]) -> list[Path]:
     """docs/img/towers_<generator>.png: the first natural tower of every group, rendered and labelled."""
-    from goalrl.towers.figures import contact_sheet
+    from goalrl.towers.contact_sheet import contact_sheet
     from goalrl.towers.writer import GenerateConfig, generate
 
     out = []

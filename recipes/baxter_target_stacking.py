@@ -31,7 +31,7 @@ from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
 from goalrl.experiments.cells import run_cells
-from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.runs import RunCell, finished_cell, train_cell
 from goalrl.robot.episode import (
     Policy,

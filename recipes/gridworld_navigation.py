@@ -19,7 +19,7 @@ from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import run_title
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
-from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.runs import run_grid
 
 NAME = "gridworld_navigation"

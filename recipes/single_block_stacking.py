@@ -30,7 +30,7 @@ import numpy as np
 
 from goalrl.core.figures import pyplot, save_png
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.stability import (
+from goalrl.experiments.stability_recipes import (
     recipe_config,
     run_folder,
     scale_of,

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.stability import (
+from goalrl.experiments.stability_recipes import (
     ensure_data,
     recipe_config,
     run_folder,

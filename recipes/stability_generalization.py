@@ -17,7 +17,7 @@ from pathlib import Path
 
 from goalrl.core.figures import pyplot, save_png
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.stability import (
+from goalrl.experiments.stability_recipes import (
     PAPER_GENERAL,
     Spec,
     ensure_data,

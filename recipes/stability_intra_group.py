@@ -13,7 +13,7 @@ import sys
 import time
 
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.stability import (
+from goalrl.experiments.stability_recipes import (
     BLOCKS,
     PAPER_INTRA,
     Spec,

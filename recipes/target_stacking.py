@@ -22,7 +22,7 @@ from pathlib import Path
 from goalrl.agents.config import TrainConfig
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
-from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.runs import run_grid
 
 NAME = "target_stacking"

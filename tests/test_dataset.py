@@ -221,7 +221,7 @@ def test_foreign_folder_is_refused(tmp_path: Path) -> None:
 
 
 def test_contact_sheet_of_towers_with_labels(tiny: Path, tmp_path: Path) -> None:
-    from goalrl.towers.figures import contact_sheet
+    from goalrl.towers.contact_sheet import contact_sheet
 
     out = contact_sheet(tiny, tmp_path / "sheet.png", n=4)
     with Image.open(out) as img:

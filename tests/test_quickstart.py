@@ -9,7 +9,7 @@ import pytest
 
 from goalrl.cli import main
 from goalrl.core.tables import records_table
-from goalrl.experiments.report import Report, to_html
+from goalrl.experiments.quickstart_report import Report, to_html
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from goalrl.experiments.stability import SCALES, paper_value, parse_args, scale_of  # noqa: E402
 from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
+from goalrl.experiments.stability_recipes import SCALES, paper_value, parse_args, scale_of  # noqa: E402
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
 

@@ -7,7 +7,6 @@ PNG files) lives in ``goalrl.towers.render``.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 from dataclasses import dataclass
@@ -134,8 +133,10 @@ class TinyRendererClient:
         self._texture_path = None
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone
+        try:  # noqa: SIM105 (at interpreter shutdown contextlib, os or pybullet may be gone)
             self.close()
+        except Exception:
+            pass
 
 
 def _write_texture_file(texture: np.ndarray) -> str:

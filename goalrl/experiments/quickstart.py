@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.tables import records_table
-from goalrl.experiments.report import Report
+from goalrl.experiments.quickstart_report import Report
 from goalrl.scene import Block, Scene
 
 
@@ -79,7 +79,7 @@ def stage_physics(report: Report) -> None:
 
 
 def stage_data(report: Report, out: Path, scale: QuickstartScale, seed: int, progress: bool) -> Path:
-    from goalrl.towers.figures import contact_sheet
+    from goalrl.towers.contact_sheet import contact_sheet
     from goalrl.towers.writer import GenerateConfig, generate
 
     root = out / "towers"

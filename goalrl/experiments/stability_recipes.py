@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.experiments.cells import run_cells
-from goalrl.experiments.cli import recipe_parser
+from goalrl.experiments.parser import recipe_parser
 from goalrl.towers.sampling import SCENE_GROUPS
 
 
