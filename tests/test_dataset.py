@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,7 +19,13 @@ from PIL import Image
 from goalrl.cli import main
 from goalrl.towers import layout
 from goalrl.towers.layout import dataset_digest
-from goalrl.towers.writer import GenerateConfig, generate, index_finished, split_of
+from goalrl.towers.writer import (
+    GenerateConfig,
+    folder_lock,
+    generate,
+    index_finished,
+    split_of,
+)
 from goalrl.vision.data import load_split
 
 TINY = GenerateConfig(groups=("4B-2D-Uni", "6B-3D-NonUni"), per_group=4, image_size=64, seed=0)
@@ -171,6 +178,30 @@ def test_resume_after_kill_9_completes_identically_and_leaves_no_worker(tmp_path
 def test_rerun_of_a_finished_dataset_changes_nothing(tiny: Path) -> None:
     report = generate(tiny, TINY, workers=1, progress=False)
     assert (report.built, report.resumed) == (0, 8) and dataset_digest(tiny) == GOLDEN
+
+
+def test_resume_verifies_finished_scenes_and_rebuilds_broken_ones(tiny: Path, tmp_path: Path) -> None:
+    out = tmp_path / "broken"
+    shutil.copytree(tiny, out)
+    png = out / "images" / "4B-2D-Uni-00001.png"
+    png.write_bytes(png.read_bytes()[:100])  # a truncated PNG
+    (out / "masks" / "6B-3D-NonUni-00002.png").write_bytes(b"not a png")
+    (out / "records" / "4B-2D-Uni-00003.json").write_text('{"id": "4B-2D-Uni-00003", "fi')  # torn
+    report = generate(out, TINY, workers=1, progress=False)
+    assert (report.built, report.resumed) == (3, 5)
+    assert dataset_digest(out) == GOLDEN
+
+
+def test_a_second_generate_on_a_folder_is_refused(tiny: Path, capsys) -> None:
+    before = dataset_digest(tiny)
+    with folder_lock(tiny):  # what a running `data generate` holds (any process, this one too)
+        assert main(["data", "generate", "--out", str(tiny), *TINY_ARGS, "--no-progress"]) == 2
+    assert capsys.readouterr().err == (
+        f"goalrl: error: {tiny} is being written by another `goalrl data generate` (it holds the "
+        "folder's lock); wait for it to finish, then rerun to resume\n")
+    assert dataset_digest(tiny) == before and not list(tiny.glob(".*"))  # no lock file left
+    report = generate(tiny, TINY, workers=1, progress=False)  # released: the next one runs
+    assert (report.built, report.resumed) == (0, 8)
 
 
 def test_natural_rate_keeps_the_first_tower(tmp_path: Path) -> None:

@@ -28,6 +28,7 @@ from typing import Any
 
 from goalrl.agents.registry import AGENTS
 from goalrl.core.devices import check_device
+from goalrl.core.flags import flag_name as flag
 from goalrl.envs.registry import ENVS, Schedule, check_grid_reward
 
 ARCHS = ("mlp", "cnn")
@@ -125,6 +126,7 @@ class TrainConfig:
         spec.check_reward(self.env, self.reward)
         if self.her:
             check_grid_reward(self.reward)
+        _check_ranges(self)
         if self.steps is not None and self.steps < self.epochs:
             raise ValueError(f"--steps must be >= epochs ({self.epochs}), got {self.steps}")
         if self.frames_per_batch % self.n_envs:
@@ -174,6 +176,41 @@ def from_dict(data: dict[str, Any]) -> TrainConfig:
     if unknown:
         raise ValueError(f"unknown TrainConfig keys: {', '.join(unknown)}")
     return TrainConfig(**data)
+
+
+# the smallest value of each numeric field (an optional field may also be None)
+_AT_LEAST = {"size": 2, "epochs": 1, "n_envs": 1, "frames_per_batch": 1, "batch_size": 1,
+             "hidden": 1, "target_period": 1, "anneal_epochs": 0, "epoch_steps": 1, "test_steps": 1,
+             "buffer_size": 1, "updates_per_batch": 1, "learning_starts": 0, "max_episode_steps": 1}
+_UNIT = {"her_ratio": (0.0, 1.0), "eps_start": (0.0, 1.0), "eps_end": (0.0, 1.0),
+         "gamma": (0.0, 1.0), "tau": (0.0, 1.0)}  # fractions: in [low, high]
+
+
+def _check_ranges(cfg: TrainConfig) -> None:
+    """ValueError naming the flag of the first out-of-range number, the env's size or blocks, or a
+    ``--record`` file that could not be written (so nothing is trained, or created, in vain)."""
+    from goalrl.core.recording import check_record_path
+
+    options = ENVS.get(cfg.env).options  # size, blocks: checked for the env that uses them
+    for name, least in _AT_LEAST.items():
+        value = getattr(cfg, name)
+        if name == "size" and name not in options:
+            continue
+        if value is not None and value < least:
+            raise ValueError(f"{flag(name)} must be >= {least}, got {value}")
+    for name, (low, high) in _UNIT.items():
+        if not low <= getattr(cfg, name) <= high:
+            raise ValueError(f"{flag(name)} must be in [{low}, {high}], got {getattr(cfg, name)}")
+    if not cfg.lr > 0:
+        raise ValueError(f"--lr must be > 0, got {cfg.lr}")
+    if "blocks" in options:
+        from goalrl.envs.targets import TARGET_POOLS
+
+        if cfg.blocks not in TARGET_POOLS:
+            sizes = ", ".join(str(k) for k in sorted(TARGET_POOLS))
+            raise ValueError(f"--blocks must be one of {sizes} (the target pools), got {cfg.blocks}")
+    if cfg.record is not None:
+        check_record_path(cfg.record)
 
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:

@@ -37,6 +37,7 @@ from goalrl.agents.registry import AGENTS
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
+from goalrl.core.logs import plain_torchrl_logs
 from goalrl.envs.registry import ENVS, make_env_from_config
 
 TEST_SEED_OFFSET = 1_000_003  # test envs draw episodes independent of the training envs
@@ -157,6 +158,7 @@ def test_env_count(cfg: TrainConfig, env: EnvBase) -> int:
 def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
     """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results."""
     cfg = cfg.resolved()
+    plain_torchrl_logs()  # no colour codes in logs that are no terminal
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -194,7 +196,7 @@ def _run_epochs(
     history: list[dict[str, Any]] = []
     frames, losses, tic = 0, [], time.perf_counter()
     save: dict[str, Any] = {"config": cfg.to_dict(), "grid_shape": shape, "n_actions": n_actions}
-    bar = tqdm(total=cfg.steps, disable=not progress, desc=run_title(cfg), unit="step")
+    bar = tqdm(total=collector.total_frames, disable=not progress, desc=run_title(cfg), unit="step")
     for batch in collector:
         if batch is not None:  # rollout mode: [N, k] -> N * k transitions, in any order
             buffer.extend(batch.reshape(-1))

@@ -10,8 +10,8 @@ import contextlib
 import math
 
 import numpy as np
-import pybullet as p
 
+from goalrl.backends._engine import pybullet as p
 from goalrl.backends._monitor import (
     Monitor,
     check_every,

@@ -12,9 +12,9 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 from PIL import Image
 
+from goalrl.backends._engine import pybullet as p
 from goalrl.backends.pybullet3d import load_scene
 from goalrl.scene import Scene
 

@@ -7,9 +7,18 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
+from goalrl.cli.run_folder import (
+    RESUME,
+    add_run_folder_flags,
+    finished_elsewise,
+    prepare_run_folder,
+)
 from goalrl.core.flags import RegistryChoice, add_flags, config_from_args
+
+RESULTS_NAME = "results.json"  # what goalrl.agents.trainer.train writes last
 
 RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules adding ``rl <cmd>``
 
@@ -50,38 +59,53 @@ def _add_train(rl_sub: Any) -> None:
     p.add_argument("--frames-per-batch", type=int, default=None,
                    help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_run_folder_flags(p)
     p.set_defaults(func=train_command)
 
 
 def train_command(args: argparse.Namespace) -> int:
-    """Handler of ``goalrl rl train``: prints the headline numbers, returns 0."""
+    """Handler of ``goalrl rl train``: prints the headline numbers, returns 0.
+
+    The config and ``--out`` are checked before any work (``goalrl.cli.run_folder``)."""
     from goalrl.agents.config import TrainConfig
+    from goalrl.agents.policy import CHECKPOINTS
     from goalrl.agents.trainer import train
     from goalrl.core.threads import set_threads
+    from goalrl.experiments.runs import cached_result
 
-    set_threads()
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
-    res = train(cfg, args.out, progress=not args.no_progress)
+    cfg.validate()
+    markers = (RESULTS_NAME, *CHECKPOINTS.values())
+    if prepare_run_folder(args.out, args, markers) == RESUME:
+        res = cached_result(cfg, Path(args.out))
+        if res is not None:
+            _print_results(res, args.out, reused=True)
+            return 0
+        if (Path(args.out) / RESULTS_NAME).is_file():
+            raise finished_elsewise(args.out)
+    set_threads()
+    _print_results(train(cfg, args.out, progress=not args.no_progress), args.out)
+    return 0
+
+
+def _print_results(res: dict[str, Any], out: str, reused: bool = False) -> None:
     line = f"success_rate {res['success_rate']:.3f} (best epoch {res['best_epoch']})"
     if res["overlap_ratio"] is not None:
         line += f", overlap_ratio {res['overlap_ratio']:.3f}"
-    print(f"{line}, final {res['final_success_rate']:.3f}, {res['wall_time_s']:.1f} s -> {args.out}")
-    return 0
+    how = "reused" if reused else f"{res['wall_time_s']:.1f} s"
+    print(f"{line}, final {res['final_success_rate']:.3f}, {how} -> {out}")
 
 
 def replay_command(args: argparse.Namespace) -> int:
     """Open the rerun viewer where a display exists; otherwise print what the file holds."""
-    from goalrl.core.recording import summarize_recording
+    from goalrl.core.recording import describe_recording, summarize_recording
 
-    summary = summarize_recording(args.file)
+    summary = summarize_recording(args.file)  # a missing, foreign or truncated file: one line
     viewer = shutil.which("rerun")
     has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     if viewer and has_display and not args.print:
         return subprocess.call([viewer, args.file])
-    print(
-        f"{args.file}: {summary['episodes']} episodes, {summary['steps']} steps, "
-        f"{summary['successes']} successes"
-    )
+    print(describe_recording(args.file, summary))
     print("entities: " + ", ".join(summary["entities"]))
     if not has_display:
         print("(no display: run `rerun FILE.rrd` on a machine with one to watch it)", file=sys.stderr)

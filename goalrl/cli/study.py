@@ -35,8 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     report.add_argument("--db", required=True, type=Path, help="SQLite file of the study")
     report.add_argument("--data", required=True, type=Path, help="dataset folder of the study")
     model = report.add_mutually_exclusive_group()
-    model.add_argument("--run", type=Path, help="trained model run (goalrl vision train --out)")
-    model.add_argument("--predictions", type=Path, help="JSON file: image id -> P(stable)")
+    model.add_argument("--run", type=Path,
+                       help="trained model run (goalrl vision train --out) (default: no model column)")
+    model.add_argument("--predictions", type=Path,
+                       help="JSON file: image id -> P(stable) (default: no model column)")
     report.add_argument("--out", type=Path, default=Path("study-report"),
                         help="output folder (default: study-report)")
     report.set_defaults(func=run_report)

@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
+from goalrl.cli.run_folder import (
+    RESUME,
+    add_run_folder_flags,
+    finished_elsewise,
+    prepare_run_folder,
+)
 from goalrl.core.flags import RegistryChoice, add_flags, config_from_args, split_list
+
+RUN_MARKERS = ("model.pt", "config.json", "eval.json", "history.json")  # what vision train writes
 
 
 def register(subparsers: Any) -> None:
@@ -25,6 +34,7 @@ def _register_train(sub: Any) -> None:
     add_flags(p, TrainConfig, required=("data", "out"), skip=("progress",),
               choices={"model": RegistryChoice("model", MODELS.names)})
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_folder_flags(p)
     p.set_defaults(func=_train)
 
 
@@ -34,25 +44,40 @@ def _register_eval(sub: Any) -> None:
     p.add_argument("--data", required=True, help="dataset folder")
     p.add_argument("--groups", type=split_list, default=None, metavar="A,B|all",
                    help="test groups (default: the run's test groups)")
-    p.add_argument("--record", default=None, help="log images, CAMs and P(stable) to FILE.rrd")
+    p.add_argument("--record", default=None,
+                   help="log images, CAMs and P(stable) to FILE.rrd (default: no recording)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_eval)
 
 
 def _train(args: argparse.Namespace) -> int:
+    """``vision train``: config and ``--out`` checked first (``goalrl.cli.run_folder``)."""
+    from goalrl.vision.predict import evaluate_run
     from goalrl.vision.train import TrainConfig, fit
 
-    report = fit(config_from_args(TrainConfig, args, progress=not args.no_progress))
-    _print_report(report)
+    cfg = config_from_args(TrainConfig, args, progress=not args.no_progress)
+    cfg.validate()
+    if prepare_run_folder(cfg.out, args, RUN_MARKERS) == RESUME:
+        if cfg.finished_in(cfg.out):
+            _print_report(evaluate_run(cfg.out, cfg.data, cfg.test_groups, progress=cfg.progress))
+            return 0
+        if (Path(cfg.out) / "model.pt").is_file():
+            raise finished_elsewise(cfg.out)
+    _print_report(fit(cfg))
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from goalrl.core.recording import check_record_path
     from goalrl.core.threads import set_threads
     from goalrl.vision.predict import evaluate_run
 
+    if args.record is not None:
+        check_record_path(args.record)
     set_threads(args.threads)
-    report = evaluate_run(args.run, args.data, args.groups, record=args.record)
+    report = evaluate_run(args.run, args.data, args.groups, record=args.record,
+                          progress=not args.no_progress)
     _print_report(report)
     return 0
 

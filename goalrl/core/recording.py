@@ -39,19 +39,25 @@ the ``step`` timeline, one row per test image:
 ``vision/label``            TextLog         ``<id> <group>: stable|unstable, P(stable)=p``
 ==========================  ==============  =================================================
 
-``summarize_recording(path)`` reads a file back (episodes, steps, successes) and
-``entity_rows(path)`` counts rows per entity, both without a viewer.
+``summarize_recording(path)`` reads a file back (what it holds, by app id: episodes, steps,
+successes; images) and ``entity_rows(path)`` counts rows per entity, both without a viewer. A file
+that is not an .rrd, or one cut short (no footer: its writer stopped), is a ValueError naming it.
+``check_record_path(path)`` refuses, before any work, a path that could not be written.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from tensordict import TensorDictBase
+
+if TYPE_CHECKING:  # annotations only: config validation imports this module without torch
+    from tensordict import TensorDictBase
 
 # timelines
 STEP = "step"  # RL env steps; vision test images
@@ -61,6 +67,8 @@ STEP_TIMELINES = (STEP, ROBOT_STEP)  # sequence timelines counted as steps
 
 # application ids
 RL_APP, ROBOT_APP, VISION_APP = "goalrl-rl", "goalrl-robot", "goalrl-vision-eval"
+APP_CONTENT = {RL_APP: "RL test episodes", ROBOT_APP: "Baxter executions",
+               VISION_APP: "stability predictions"}  # what each app's recordings hold
 
 # RL test episodes
 RL_TITLE = "rl/title"
@@ -174,12 +182,32 @@ def _log_end(rec: Any, counts: dict[str, int], td: TensorDictBase, length: int) 
     counts["successes"] += int(success)
 
 
+def check_record_path(path: str | Path, flag: str = "--record") -> None:
+    """ValueError naming ``flag`` when ``path`` could not be written: a folder, a missing or
+    read-only parent folder, or a name without ``.rrd``."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.suffix != ".rrd":
+        raise ValueError(f"{flag} {path}: a recording file ends in .rrd")
+    if path.is_dir():
+        raise ValueError(f"{flag} {path} is a folder; give a FILE.rrd")
+    if not parent.is_dir():
+        raise ValueError(f"{flag} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{flag} {path}: folder {parent} is not writable")
+
+
 def summarize_recording(path: str | Path) -> dict[str, Any]:
-    """Read an .rrd back: ``{"episodes", "successes", "steps", "entities"}`` (no viewer needed)."""
+    """Read an .rrd back (no viewer needed): ``{"app", "holds", "episodes", "successes", "steps",
+    "images", "entities"}``; ``holds`` names the content (``APP_CONTENT``), ``images`` counts the
+    vision test images."""
     steps: set[tuple[str, int]] = set()
     entities: set[str] = set()
     ends: list[tuple[int, str, int]] = []
-    for chunk in _chunks(path):
+    images = 0
+    reader = _reader(path)
+    app = next((s.application_id for s in reader.recordings()), "")
+    for chunk in reader.stream():
         entities.add(chunk.entity_path)
         batch = chunk.to_record_batch()
         names = batch.schema.names
@@ -188,12 +216,28 @@ def summarize_recording(path: str | Path) -> dict[str, Any]:
                 steps.update((timeline, int(s)) for s in batch.column(names.index(timeline)).to_pylist())
         if chunk.entity_path.strip("/") == EPISODE_END:
             ends += _parse_ends(batch.column(names.index("TextLog:text")).to_pylist())
+        if chunk.entity_path.strip("/") == VISION_IMAGE:
+            images += batch.num_rows
     return {
+        "app": app,
+        "holds": APP_CONTENT.get(app, f"an unknown app {app!r}"),
         "episodes": len(ends),
         "successes": sum(1 for _, word, _ in ends if word == "success"),
         "steps": len(steps),
+        "images": images,
         "entities": sorted(entities),
     }
+
+
+def describe_recording(path: str | Path, summary: dict[str, Any]) -> str:
+    """One line naming what a recording holds, e.g. ``r.rrd: RL test episodes (goalrl-rl): ...``."""
+    head = f"{path}: {summary['holds']} ({summary['app']})"
+    if summary["app"] == VISION_APP:
+        return f"{head}: {summary['images']} test images, each with its CAM and P(stable)"
+    if summary["app"] == ROBOT_APP:
+        return f"{head}: {summary['steps']} executed steps"
+    return (f"{head}: {summary['episodes']} episodes, {summary['steps']} steps, "
+            f"{summary['successes']} successes")
 
 
 def entity_rows(path: str | Path) -> dict[str, int]:
@@ -206,12 +250,33 @@ def entity_rows(path: str | Path) -> dict[str, int]:
 
 
 def _chunks(path: str | Path) -> Iterator[Any]:
-    """The chunks of an .rrd file; FileNotFoundError when there is none."""
+    """The chunks of an .rrd file (errors as ``_reader``)."""
+    yield from _reader(path).stream()
+
+
+def _reader(path: str | Path) -> Any:
+    """An ``RrdReader`` of a whole .rrd file: FileNotFoundError when there is none, ValueError
+    naming the file when it is no .rrd or was cut short (no footer, the writer stopped)."""
     import rerun as rr
 
     if not Path(path).is_file():
         raise FileNotFoundError(f"no recording at {path}")
-    yield from rr.chunk.RrdReader(str(path)).stream()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # rerun warns, then reads on, where a footer is missing
+        try:
+            reader = rr.chunk.RrdReader(str(path))
+        except Warning:
+            raise ValueError(f"{path}: the recording is truncated (no footer: its writer stopped "
+                             "before closing it)") from None
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise ValueError(f"{path}: not a rerun recording (.rrd): {_first_line(exc)}") from None
+    if not reader.recordings():
+        raise ValueError(f"{path}: the .rrd holds no recording")
+    return reader
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
 def _parse_ends(rows: list[Any]) -> list[tuple[int, str, int]]:

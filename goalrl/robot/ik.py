@@ -13,7 +13,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import pybullet as p
+
+from goalrl.backends._engine import pybullet as p
 
 Numbers = Sequence[float] | np.ndarray
 

@@ -20,8 +20,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 
+from goalrl.backends._engine import pybullet as p
 from goalrl.backends.base import DEFAULT_HZ
 from goalrl.backends.pybullet3d import LATERAL_FRICTION, add_block, configure, read_poses
 from goalrl.robot.ik import ArmIK

@@ -148,14 +148,18 @@ def load_image(path: str | Path, size: int | None, mask: bool) -> np.ndarray:
 
     ``size``: resized to ``size`` x ``size`` with PIL's (antialiased) bilinear filter, masks too
     (what every published result was trained and evaluated with); None keeps the file's size.
+    FileNotFoundError for a missing file, ValueError naming a truncated or undecodable one.
     """
     from PIL import Image
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"image not found: {path}")
-    with Image.open(path) as raw:
-        img = raw.convert("L" if mask else "RGB")
+    try:
+        with Image.open(path) as raw:
+            img = raw.convert("L" if mask else "RGB")
+    except OSError as exc:  # truncated or not an image (PIL's UnidentifiedImageError too)
+        raise ValueError(f"{path}: not a readable image ({exc})") from None
     if size is not None and img.size != (size, size):
         img = img.resize((size, size), Image.Resampling.BILINEAR)
     arr = np.array(img, dtype=np.uint8)

@@ -4,18 +4,23 @@ The layout on disk (folders, file names, index) belongs to ``goalrl.towers.layou
 rows are sorted by (group order, index).
 
 Resuming: every file is written to a temporary name and renamed; a scene counts as finished once
-its record exists, and its record is written after its three images. Starting again with the same
-command removes leftover temporaries, skips finished scenes and rebuilds metadata.jsonl from the
-records, so a run killed at any moment (kill -9 included) completes with no duplicate or corrupt
-row. Readers: ``goalrl.towers.layout`` (index, splits, image files, ``load_image``) and
+its record parses and its three images decode, and its record is written after its images.
+Starting again with the same command removes leftover temporaries, skips finished scenes, builds
+broken ones (a truncated PNG, a torn record) again and rebuilds metadata.jsonl from the records,
+so a run killed at any moment (kill -9 included) completes with no duplicate or corrupt row.
+One ``generate`` at a time per folder: it holds an exclusive ``flock`` on the folder itself
+(released when the process ends, killed or not); a second one is refused, writing nothing. Readers: ``goalrl.towers.layout`` (index, splits, image files, ``load_image``) and
 ``goalrl.vision.data.load_split`` (a split as tensors).
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -89,13 +94,36 @@ def generate(
     """
     workers = _check_run(config, workers, executor)
     root = Path(out)
-    layout.prepare_folder(root, config)
-    jobs = plan(config)
-    todo = [job for job in jobs if not _finished(root, scene_id(job[0], job[1]))]
-    todo.sort(key=lambda job: job[1])  # index-major: every group grows evenly (stable sort)
-    timings = _run(root, config, todo, workers, executor, progress, resumed=len(jobs) - len(todo))
-    summary = _finalize(root, config, jobs)
+    with folder_lock(root):
+        layout.prepare_folder(root, config)
+        jobs = plan(config)
+        todo = [job for job in jobs if not _finished(root, scene_id(job[0], job[1]))]
+        todo.sort(key=lambda job: job[1])  # index-major: every group grows evenly (stable sort)
+        timings = _run(root, config, todo, workers, executor, progress, resumed=len(jobs) - len(todo))
+        summary = _finalize(root, config, jobs)
     return GenerateReport(root, len(todo), len(jobs) - len(todo), timings, summary)
+
+
+@contextmanager
+def folder_lock(root: Path) -> Iterator[None]:
+    """Hold an exclusive flock on folder ``root`` (created if absent; no lock file is left).
+
+    ValueError naming the folder when another process holds it. The lock goes with the process
+    (exit or kill); spawned workers do not inherit it.
+    """
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"{root} exists and is not a folder")
+    root.mkdir(parents=True, exist_ok=True)
+    fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"{root} is being written by another `goalrl data generate` (it holds "
+                             "the folder's lock); wait for it to finish, then rerun to resume") from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def validate_config(config: GenerateConfig) -> None:
@@ -144,8 +172,17 @@ def _check_backend(config: GenerateConfig) -> None:
 
 
 def _finished(root: Path, sid: str) -> bool:
-    files = [layout.record_path(root, sid)] + [layout.png_path(root, d, sid) for d in layout.IMAGE_FOLDERS]
-    return all(f.is_file() for f in files)
+    """The scene's record parses (a row of this scene) and its three PNGs decode."""
+    pngs = {d: layout.png_path(root, d, sid) for d in layout.IMAGE_FOLDERS}
+    if not layout.record_path(root, sid).is_file() or not all(f.is_file() for f in pngs.values()):
+        return False
+    try:
+        row = layout.read_record(root, sid)
+        for folder, png in pngs.items():
+            layout.load_image(png, None, mask=folder == layout.MASKS)
+    except ValueError:  # a torn record (JSONDecodeError), a truncated or foreign PNG
+        return False
+    return isinstance(row, dict) and row.get("id") == sid
 
 
 def _run(

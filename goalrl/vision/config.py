@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+import json
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 from typing import Any
+
+REUSE_IGNORES = ("progress", "device")  # how a run was shown and where it ran, not what it trained
 
 
 @dataclass
@@ -60,10 +64,22 @@ class TrainConfig:
             raise ValueError(f"unknown TrainConfig keys: {unknown}")
         return cls(**data)
 
+    def finished_in(self, run: str | Path) -> bool:
+        """Whether ``run`` holds a finished run (model.pt, config.json) of this same config;
+        ``REUSE_IGNORES`` are left out of the comparison."""
+        run = Path(run)
+        if not (run / "model.pt").is_file() or not (run / "config.json").is_file():
+            return False
+        old = json.loads((run / "config.json").read_text())
+        return _kept(old) == _kept(json.loads(json.dumps(asdict(self))))
+
+
     def validate(self) -> None:
         """Raise ValueError on out-of-range settings."""
         if self.train_per_group is not None and self.train_per_group < 1:
             raise ValueError(f"train_per_group must be >= 1, got {self.train_per_group}")
+        if Path(self.out).exists() and not Path(self.out).is_dir():
+            raise ValueError(f"--out {self.out} exists and is not a folder")
         for name in ("epochs", "batch_size", "image_size", "threads", "eval_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -75,3 +91,7 @@ class TrainConfig:
         check_device(self.device)
 
         MODELS.check(self.model)
+
+
+def _kept(config: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in config.items() if k not in REUSE_IGNORES}
