@@ -8,7 +8,17 @@ its workers are not our children), peak resident memory, and the dataset digest 
 equal bytes). It projects the paper's scale (16 groups x 1000 scenes) at 224 px on this machine
 from the 2-worker wall rate and from CPU per scene / cores. Writes bench/results/generate.json.
 
+``--compare-settle`` instead times the after frame's two rules in one run, on ``--groups`` x
+``--per-group`` at 224 px with one worker, alternating old and new ``--rounds`` times (the machine
+is shared: alternation spreads its noise over both): ``settle=False`` (a tower kept unstable is
+simulated again for the full 2 s from t = 0) and ``settle=True`` (one run that goes on past tau and
+stops once every block is at rest). ``--settle-agreement N`` compares, on the first N unstable
+towers of every group, the settle run with the full run at 2 s and at a long horizon (where towers
+do come to rest): labels, final poses, simulated seconds. Writes bench/results/generate_settle.json.
+
     .venv/bin/python bench/generate.py [--per-group 3] [--per-group-800 2] [--no-ray]
+    .venv/bin/python bench/generate.py --compare-settle --groups 4B-2D-Uni,14B-3D-Uni --per-group 40
+    .venv/bin/python bench/generate.py --settle-agreement 8
 """
 
 from __future__ import annotations
@@ -22,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from goalrl.core.io import atomic_write_text
 from goalrl.core.threads import set_threads
@@ -38,9 +50,13 @@ def _cpu_seconds() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def run_case(size: int, per_group: int, workers: int, executor: str, seed: int) -> dict[str, Any]:
+def run_case(
+    size: int, per_group: int, workers: int, executor: str, seed: int,
+    groups: tuple[str, ...] = SCENE_GROUPS, settle: bool = True,
+) -> dict[str, Any]:
     """Generate one dataset in a temporary folder; return its measurements."""
-    config = GenerateConfig(groups=SCENE_GROUPS, per_group=per_group, image_size=size, seed=seed)
+    config = GenerateConfig(groups=groups, per_group=per_group, image_size=size, seed=seed,
+                            settle=settle)
     tmp = Path(tempfile.mkdtemp(prefix="goalrl-bench-"))
     try:
         cpu0, t0 = _cpu_seconds(), time.perf_counter()
@@ -51,7 +67,7 @@ def run_case(size: int, per_group: int, workers: int, executor: str, seed: int) 
         shutil.rmtree(tmp, ignore_errors=True)
     n = report.built
     return {
-        "image_size": size, "executor": executor, "workers": workers, "scenes": n,
+        "image_size": size, "executor": executor, "workers": workers, "settle": settle, "scenes": n,
         "wall_s": round(wall, 2), "scenes_per_s": round(n / wall, 3),
         "stage_s_per_scene": {k: round(v / n, 4) for k, v in sorted(report.timings.items())},
         "cpu_s_per_scene": None if executor == "ray" else round(cpu / n, 4),
@@ -74,15 +90,97 @@ def projection(cases: list[dict[str, Any]], cores: int) -> dict[str, Any]:
     return out
 
 
+def compare_settle(groups: tuple[str, ...], per_group: int, seed: int, rounds: int) -> dict[str, Any]:
+    """Old (settle=False) and new (settle=True) after frames, alternated ``rounds`` times."""
+    cases = []
+    for _ in range(rounds):
+        for settle in (False, True):
+            cases.append(run_case(224, per_group, 1, "local", seed, groups, settle))
+            c = cases[-1]
+            print(f"settle={settle!s:5s}: {c['scenes_per_s']:.3f} scenes/s, simulate "
+                  f"{c['stage_s_per_scene']['simulate']:.3f} s/scene, cpu {c['cpu_s_per_scene']} "
+                  "s/scene", flush=True)
+    rate = {k: sum(c["scenes_per_s"] for c in cases if c["settle"] == k) / rounds for k in (False, True)}
+    sim = {k: sum(c["stage_s_per_scene"]["simulate"] for c in cases if c["settle"] == k) / rounds
+           for k in (False, True)}
+    cpu = {k: sum(c["cpu_s_per_scene"] for c in cases if c["settle"] == k) / rounds for k in (False, True)}
+    return {
+        "groups": list(groups), "per_group": per_group, "rounds": rounds, "cases": cases,
+        "cpu_s_per_scene": {"old": round(cpu[False], 4), "new": round(cpu[True], 4)},
+        "speedup_cpu": round(cpu[False] / cpu[True], 3),
+        "scenes_per_s": {"old": round(rate[False], 3), "new": round(rate[True], 3)},
+        "speedup_wall": round(rate[True] / rate[False], 3),
+        "simulate_s_per_scene": {"old": round(sim[False], 4), "new": round(sim[True], 4)},
+        "speedup_simulate": round(sim[False] / sim[True], 3),
+    }
+
+
+def settle_agreement(per_group: int, seed: int, horizons: tuple[float, ...]) -> dict[str, Any]:
+    """Settle run vs full run on the first ``per_group`` unstable towers of every group."""
+    from goalrl.backends import make_backend
+    from goalrl.towers.sampling import sample_tower, scene_rng
+
+    backend = make_backend("pybullet")
+    towers = []
+    for group in SCENE_GROUPS:
+        found, i = 0, 0
+        while found < per_group and i < 50 * per_group:
+            scene = sample_tower(group, scene_rng(seed, group, i))
+            i += 1
+            if not backend.check_stability(scene).stable:
+                towers.append(scene)
+                found += 1
+    out: dict[str, Any] = {"towers": len(towers)}
+    for seconds in horizons:
+        rows = [_agreement(backend, scene, seconds) for scene in towers]
+        out[f"{seconds:g}s"] = {
+            "label_agreement": sum(r[0] for r in rows) / len(rows),
+            "max_centre_diff_m": max(r[1] for r in rows),
+            "max_angle_diff_rad": max(r[2] for r in rows),
+            "settled_share": sum(r[3] for r in rows) / len(rows),
+            "simulated_s_mean": {"settle": float(np.mean([r[4] for r in rows])), "full": seconds},
+        }
+        print(f"{seconds:g} s: {out[f'{seconds:g}s']}", flush=True)
+    backend.close()
+    return out
+
+
+def _agreement(backend: Any, scene: Any, seconds: float) -> tuple[bool, float, float, bool, float]:
+    """(same label, max centre diff m, max rotation diff rad, stopped as settled, seconds run)."""
+    fast = backend.check_stability(scene, seconds=seconds, settle=True)
+    full = backend.check_stability(scene, seconds=seconds, early_exit=False)
+    centre = float(np.abs(fast.extra["final_centers"] - full.extra["final_centers"]).max())
+    dots = np.abs(np.sum(fast.extra["final_quaternions"] * full.extra["final_quaternions"], axis=1))
+    angle = float((2 * np.arccos(np.clip(dots, 0.0, 1.0))).max())
+    return (fast.stable == full.stable, centre, angle, fast.stop_reason == "settled",
+            float(fast.extra["seconds_simulated"]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-group", type=int, default=3, help="scenes per group at 224 px")
     parser.add_argument("--per-group-800", type=int, default=2, help="scenes per group at 800 px")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray cases")
-    parser.add_argument("--out", default="bench/results/generate.json")
+    parser.add_argument("--compare-settle", action="store_true",
+                        help="time settle=False against settle=True (see the docstring)")
+    parser.add_argument("--groups", default=",".join(SCENE_GROUPS), help="with --compare-settle")
+    parser.add_argument("--rounds", type=int, default=2, help="with --compare-settle")
+    parser.add_argument("--settle-agreement", type=int, default=0, metavar="N",
+                        help="settle vs full run on N unstable towers per group")
+    parser.add_argument("--out", default=None, help="default: bench/results/generate[_settle].json")
     args = parser.parse_args()
     set_threads(1)
+    if args.compare_settle or args.settle_agreement:
+        result: dict[str, Any] = {"benchmark": "generate_settle"}
+        if args.compare_settle:
+            groups = tuple(args.groups.split(","))
+            result["timing"] = compare_settle(groups, args.per_group, args.seed, args.rounds)
+        if args.settle_agreement:
+            result["agreement"] = settle_agreement(args.settle_agreement, args.seed, (2.0, 6.0))
+        result["load_average_at_end"] = os.getloadavg()
+        _write(Path(args.out or "bench/results/generate_settle.json"), result)
+        return
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     executors = [("local", 1), ("local", 2)] + ([] if args.no_ray else [("ray", 2)])
     cases = []
@@ -101,8 +199,13 @@ def main() -> None:
             str(s): len({c["digest"] for c in cases if c["image_size"] == s}) == 1 for s in (224, 800)
         },
     }
-    atomic_write_text(Path(args.out), json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result["projection_224px"]), f"\nwrote {args.out}")
+    print(json.dumps(result["projection_224px"]))
+    _write(Path(args.out or "bench/results/generate.json"), result)
+
+
+def _write(path: Path, result: dict[str, Any]) -> None:
+    atomic_write_text(path, json.dumps(result, indent=2) + "\n")
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

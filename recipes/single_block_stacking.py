@@ -111,8 +111,11 @@ def _model_run(args: argparse.Namespace, epochs: int) -> Path:
     """
     data = _placement_data(args)
     if not index_path(data).is_file():
+        # the fit camera: candidate masks are cropped to its framing (placement.candidates);
+        # placement groups are drawn by their own sampler, so the column name keeps old bytes
         config = GenerateConfig(groups=PLACEMENT_GROUPS, per_group=_per_group(args),
-                                image_size=scale_of(args).render_size, seed=args.seed)
+                                image_size=scale_of(args).render_size, seed=args.seed,
+                                generator="column", camera="fit", settle=False)
         generate(data, config, workers=args.workers, executor=args.executor,
                  progress=not args.no_progress)
     train_eval(args, data, "mask", NAME, None, None, epochs, masks=True)

@@ -76,12 +76,13 @@ def test_3d_is_lower_than_2d_at_every_block_count(n: int) -> None:
     assert mean_height("3D") < mean_height("2D")
 
 
-def test_same_seed_same_scene_and_column_stays_the_default() -> None:
+def test_same_seed_same_scene_and_dropper_is_the_default() -> None:
     a = sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3), "dropper")
     b = sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3), "dropper")
     c = sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 4), "dropper")
     assert a == b and a != c
-    column = sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3))
+    assert sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3)) == a
+    column = sample_tower("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3), "column")
     assert column == GENERATORS.get("column")("10B-3D-NonUni", scene_rng(7, "10B-3D-NonUni", 3))
     assert GENERATORS.names() == ["column", "dropper"]
 
@@ -98,9 +99,9 @@ def test_bad_names_are_refused() -> None:
 
 
 def test_config_records_the_generator_only_when_not_column() -> None:
-    column = GenerateConfig(groups=("4B-2D-Uni",), per_group=2)
+    column = GenerateConfig(groups=("4B-2D-Uni",), per_group=2, generator="column")
     assert "generator" not in column.to_dict()  # old datasets' metadata.json: same bytes, resumes
-    assert GenerateConfig(groups=("4B-2D-Uni",), per_group=2, generator="dropper").to_dict()["generator"] == "dropper"
+    assert GenerateConfig(groups=("4B-2D-Uni",), per_group=2).to_dict()["generator"] == "dropper"
 
 
 def test_planar_lock_keeps_a_tower_that_falls_only_in_depth() -> None:

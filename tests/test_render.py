@@ -1,8 +1,9 @@
-"""Rendering: image size limits, wood texture, auto-framing, mask, after-simulation frame."""
+"""Rendering: image size limits, wood texture, the fixed and the fit camera, mask, after frame."""
 
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 import pytest
@@ -11,13 +12,18 @@ from PIL import Image
 from goalrl.backends import make_backend
 from goalrl.scene import Block, Scene
 from goalrl.towers.render import (
+    FIXED_DISTANCE,
+    FOV_DEG,
     MAX_IMAGE_SIZE,
     Renderer,
     check_image_size,
     encode_png,
+    fixed_camera,
+    frame_camera,
+    pixels_per_metre,
     wood_texture,
 )
-from goalrl.towers.sampling import sample_tower, scene_rng
+from goalrl.towers.sampling import SCENE_GROUPS, sample_tower, scene_rng
 
 SIZE = (3.0, 1.0, 1.0)
 OVERHANG = Scene((Block((0, 0, 0.5), SIZE), Block((1.9, 0, 1.5), SIZE)))  # top block past the edge
@@ -26,7 +32,15 @@ COLUMN = Scene(tuple(Block((0, 0, 0.5 + k), SIZE) for k in range(3)))
 
 @pytest.fixture(scope="module")
 def renderer():
-    r = Renderer(64)
+    """The fit camera: each tower fills the frame (appearance tests need the pixels)."""
+    r = Renderer(64, frame_camera)
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="module")
+def fixed():
+    r = Renderer(64)  # the default: the fixed camera
     yield r
     r.close()
 
@@ -47,7 +61,7 @@ def test_wood_texture_is_deterministic_wood_coloured_and_grained() -> None:
 
 
 @pytest.mark.parametrize("group", ["4B-2D-Uni", "14B-2D-NonUni", "14B-3D-Uni"])
-def test_whole_tower_is_in_view_and_centred(renderer, group: str) -> None:
+def test_fit_camera_puts_the_whole_tower_in_view_centred_and_filling_it(renderer, group: str) -> None:
     scene = sample_tower(group, scene_rng(0, group, 0))
     mask = renderer.render(scene).mask
     ys, xs = np.nonzero(mask)
@@ -86,8 +100,40 @@ def test_rendering_and_png_encoding_are_deterministic(renderer) -> None:
     assert mask_png.mode == "L" and set(np.unique(np.asarray(mask_png))) <= {0, 255}
 
 
+def test_fixed_camera_has_one_scale_for_every_group() -> None:
+    scenes = [sample_tower(g, scene_rng(0, g, 0)) for g in SCENE_GROUPS]
+    fixed_ppm = [pixels_per_metre(fixed_camera(s, 224)) for s in scenes]
+    want = 112 / (FIXED_DISTANCE * math.tan(math.radians(FOV_DEG) / 2))  # 5.92 px/m
+    assert max(fixed_ppm) - min(fixed_ppm) < 1e-9 and abs(fixed_ppm[0] - want) < 1e-9
+    fit_ppm = [pixels_per_metre(frame_camera(s, 224)) for s in scenes]
+    assert max(fit_ppm) > 3 * min(fit_ppm)  # the zoom per tower the fixed camera replaces
+
+
+def test_fixed_camera_draws_a_block_the_same_size_in_a_short_and_a_tall_tower() -> None:
+    one = Scene((Block((0, 0, 0.5), SIZE),))
+    tall = Scene(tuple(Block((0, 0, 0.5 + k), SIZE) for k in range(12)))
+    r = Renderer(224)
+    widths = []
+    for scene in (one, tall):
+        mask = r.render(scene).mask
+        rows = np.nonzero(mask.any(axis=1))[0]
+        widths.append(int(mask[rows[-1] - 2].sum()))  # a row through the bottom block
+    r.close()
+    ppm = pixels_per_metre(fixed_camera(one, 224))
+    assert abs(widths[0] - widths[1]) <= 1 and abs(widths[0] - 3 * ppm) <= 2  # 3 m long: 18 px
+
+
+@pytest.mark.parametrize("group", ["14B-2D-Uni", "14B-2D-NonUni", "14B-3D-NonUni"])
+def test_fixed_camera_fits_the_tallest_groups_towers(fixed, group: str) -> None:
+    for i in range(6):
+        ys, xs = np.nonzero(fixed.render(sample_tower(group, scene_rng(3, group, i))).mask)
+        assert xs.min() > 0 and xs.max() < 63 and ys.min() > 0 and ys.max() < 63  # no border
+        assert abs((xs.min() + xs.max()) / 2 - 31.5) < 3  # centred across
+
+
 def test_paper_resolution_800() -> None:
     r = Renderer(MAX_IMAGE_SIZE)
     out = r.render(COLUMN)
     r.close()
-    assert out.rgb.shape == (800, 800, 3) and out.mask.sum() > 0.1 * 800 * 800
+    assert out.rgb.shape == (800, 800, 3) and out.mask.sum() > 0.002 * 800 * 800
+    assert abs(pixels_per_metre(out.camera) - 3.57 * pixels_per_metre(fixed_camera(COLUMN, 224))) < 0.1

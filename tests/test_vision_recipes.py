@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
+from goalrl.experiments.stability_data import dataset_folder, generate_dataset  # noqa: E402
 from goalrl.experiments.stability_recipes import SCALES, paper_value, parse_args, scale_of  # noqa: E402
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
@@ -25,7 +25,7 @@ def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The smoke dataset where the recipes look for it, generated once for all recipes."""
     base = tmp_path_factory.mktemp("recipes")
     smoke = SCALES["smoke"]
-    data = base / "data" / f"stability-smoke-n{smoke.per_group}-s0"
+    data = dataset_folder(base / "data", "smoke", smoke.per_group, 0)
     generate_dataset(data, smoke.per_group, smoke.render_size, seed=0, workers=1, progress=False)
     return {"data": base / "data", "runs": base / "runs", "out": base / "results"}
 

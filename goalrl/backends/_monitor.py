@@ -10,6 +10,8 @@ moved more than ``tau`` between t = 0 and t = T. Early exit stops as soon as the
              ``SWAY_DISP`` x tau) and is now both slower and closer to its start than at the
              window's start, which a topple never is (its speed and displacement only grow);
              the current displacements then decide the label.
+* "settled": with ``settle``, a block passing tau does not stop the run; it stops once every
+             block is at rest again (the rule above), at the final state a full run would end in.
 
 docs/stability.md gives the calibration of every constant below and the benchmark evidence that the
 early-exit label equals the full-run label.
@@ -73,14 +75,16 @@ class Monitor:
     rest_speed: float
     sway_speed: float
     early_exit: bool
+    settle: bool = False
     history: list[tuple[float, float, float]] = field(default_factory=list)  # (t, speed, disp)
     displacements: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
-    def for_scene(cls, scene: Scene, tau: float, early_exit: bool) -> Monitor:
+    def for_scene(cls, scene: Scene, tau: float, early_exit: bool, settle: bool = False) -> Monitor:
         half_diag = 0.5 * np.linalg.norm(scene.sizes, axis=1)
         scale = scene_scale(scene)
-        return cls(scene.centers, half_diag, tau, REST_SPEED * scale, SWAY_SPEED * scale, early_exit)
+        return cls(scene.centers, half_diag, tau, REST_SPEED * scale, SWAY_SPEED * scale, early_exit,
+                   settle)
 
     def observe(self, t: float, centers: np.ndarray, lin: np.ndarray, ang: np.ndarray) -> str | None:
         """Record the state at time ``t`` (s); centres m, lin / ang speeds (N,) m/s, rad/s."""
@@ -88,14 +92,17 @@ class Monitor:
         if not self.early_exit:
             return None
         disp = float(self.displacements.max(initial=0.0))
-        if disp > self.tau:
+        moved = disp > self.tau
+        if moved and not self.settle:
             return "moved"
         self.history.append((t, float((lin + ang * self.half_diag).max(initial=0.0)), disp))
         while t - self.history[1 if len(self.history) > 1 else 0][0] >= REST_WINDOW - 1e-9:
             self.history.pop(0)
         if t < REST_MIN_TIME or t - self.history[0][0] < REST_WINDOW - 1e-9:
             return None
-        return "at_rest" if self._resting() else None
+        if not self._resting():
+            return None
+        return "settled" if moved else "at_rest"
 
     def _resting(self) -> bool:
         """Still for the whole window, or a small sway that is dying out (not a slow topple)."""

@@ -24,7 +24,8 @@ class StabilityResult:
     displacements:    per-block displacement, shape (N,), float64 m.
     steps:            simulation steps run (0 for analytic backends).
     stop_reason:      why it stopped: "full_run", "moved" (early exit: a block passed tau),
-                      "at_rest" (early exit: every block asleep / at rest), "analytic", "empty".
+                      "at_rest" (early exit: every block asleep / at rest), "settled" (``settle``:
+                      a block passed tau, then every block came to rest), "analytic", "empty".
     tau:              threshold used (m).
     extra:            backend-specific details (e.g. which analytic rule decided).
     """
@@ -51,7 +52,12 @@ class Backend(Protocol):
         hz: int = DEFAULT_HZ,
         tau: float | None = None,
         early_exit: bool = True,
-    ) -> StabilityResult: ...
+        settle: bool = False,
+    ) -> StabilityResult:
+        """Label ``scene``. ``settle`` (with ``early_exit``): a block passing tau does not stop the
+        run; it goes on until every block is at rest again, so the final poses are those a full
+        run ends with, sooner (the label is the same)."""
+        ...
 
     def close(self) -> None: ...
 

@@ -67,6 +67,7 @@ class GridBackend:
         hz: int = DEFAULT_HZ,
         tau: float | None = None,
         early_exit: bool = True,
+        settle: bool = False,
     ) -> StabilityResult:
         """Label ``scene`` by static equilibrium; see the module docstring for the result fields."""
         validate_run_args(seconds, hz, tau)

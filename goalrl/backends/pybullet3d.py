@@ -122,6 +122,7 @@ class PyBulletBackend:
         hz: int = DEFAULT_HZ,
         tau: float | None = None,
         early_exit: bool = True,
+        settle: bool = False,
     ) -> StabilityResult:
         """Simulate ``scene`` for ``seconds`` at ``hz`` and label it (see goalrl.backends._monitor).
 
@@ -134,7 +135,7 @@ class PyBulletBackend:
             return empty_result(tau)
         scene.validate()
         bodies = self._reset(scene, hz)
-        monitor = Monitor.for_scene(scene, default_tau(scene) if tau is None else tau, early_exit)
+        monitor = Monitor.for_scene(scene, default_tau(scene) if tau is None else tau, early_exit, settle)
         steps, reason = self._run(bodies, monitor, round(seconds * hz), hz)
         centers, quats = read_poses(self.client, bodies)
         extra = {"final_centers": centers, "final_quaternions": quats, "seconds_simulated": steps / hz}

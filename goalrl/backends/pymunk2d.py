@@ -113,6 +113,7 @@ class PymunkBackend:
         hz: int = DEFAULT_HZ,
         tau: float | None = None,
         early_exit: bool = True,
+        settle: bool = False,
     ) -> StabilityResult:
         """Simulate ``scene`` for ``seconds`` at ``hz`` and label it (see goalrl.backends._monitor).
 
@@ -125,7 +126,7 @@ class PymunkBackend:
             raise ValueError(NOT_SINGLE_LAYER)
         scene.validate()
         space, bodies = build_space(scene, hz)
-        monitor = Monitor.for_scene(scene, default_tau(scene) if tau is None else tau, early_exit)
+        monitor = Monitor.for_scene(scene, default_tau(scene) if tau is None else tau, early_exit, settle)
         monitor.initial = scene.centers[:, [0, 2]]  # the plane's coordinates: y never changes
         steps, reason = _run(space, bodies, monitor, hz, round(seconds * hz))
         centers = _centers_3d(bodies, scene)

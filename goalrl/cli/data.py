@@ -14,7 +14,7 @@ from goalrl.core.flags import RegistryChoice, add_flags, config_from_args
 
 def register(sub: argparse._SubParsersAction) -> None:
     from goalrl.backends.base import BACKENDS
-    from goalrl.towers.jobs import GenerateConfig
+    from goalrl.towers.jobs import CAMERAS, GenerateConfig
     from goalrl.towers.sampling import GENERATORS
 
     data = sub.add_parser("data", help="tower datasets")
@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder (new, empty, or this same dataset)")
     add_flags(p, GenerateConfig, defaults={"groups": None, "per_group": 1000},
               choices={"backend": RegistryChoice("backend", BACKENDS.names),
-                       "generator": RegistryChoice("generator", GENERATORS.names)})
+                       "generator": RegistryChoice("generator", GENERATORS.names),
+                       "camera": RegistryChoice("camera", CAMERAS.names)})
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--executor", default="local",
                    help="local (process pool) | ray (RAY_ADDRESS or a local Ray) (default: local)")

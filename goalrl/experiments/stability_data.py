@@ -1,7 +1,10 @@
 """The stability recipes' dataset: a thin front of ``goalrl.towers.writer`` (the one writer).
 
 ``generate_dataset`` builds (or resumes) the shared 16-group dataset; the writer grows every group
-evenly, so a stopped run can be made usable with ``--rebuild-index`` (``index_finished``).
+evenly, so a stopped run can be made usable with ``--rebuild-index`` (``index_finished``). The
+recipes cache it in ``dataset_folder``: ``<data-root>/stability-<scale>-<generator>-n<N>-s<seed>``,
+so a dataset of one generator is never reused for a run of another (folders made before the
+generator was in the name, ``stability-<scale>-n<N>-s<seed>``, hold column towers).
 
     python -m goalrl.experiments.stability_data OUT --per-group N --image-size PX --seed S --workers W
         [--executor local|ray]
@@ -14,17 +17,26 @@ import sys
 from pathlib import Path
 
 from goalrl.core.parallel import EXECUTORS
-from goalrl.towers.sampling import SCENE_GROUPS
+from goalrl.towers.sampling import DEFAULT_GENERATOR, SCENE_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate, index_finished
+
+
+def dataset_folder(
+    data_root: Path, scale: str, per_group: int, seed: int, generator: str = DEFAULT_GENERATOR
+) -> Path:
+    """Where the recipes keep the dataset of ``scale``, ``per_group`` scenes, ``seed``, ``generator``."""
+    return Path(data_root) / f"stability-{scale}-{generator}-n{per_group}-s{seed}"
 
 
 def generate_dataset(
     root: Path, per_group: int, image_size: int, seed: int, workers: int,
     groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True, executor: str = "local",
+    generator: str = DEFAULT_GENERATOR,
 ) -> None:
-    """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px into ``root``
-    with ``workers`` processes (``executor="ray"``: Ray tasks)."""
-    config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed)
+    """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px of ``generator``
+    towers into ``root`` with ``workers`` processes (``executor="ray"``: Ray tasks)."""
+    config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed,
+                            generator=generator)
     generate(root, config, workers=workers, executor=executor, progress=progress)
 
 

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from goalrl.backends.base import Backend, StabilityResult
+from goalrl.core.registry import Registry
 from goalrl.scene import Scene
 from goalrl.towers import sampling as towers
 
@@ -20,6 +21,16 @@ MAX_ATTEMPTS = 500  # towers sampled at most per balanced scene before giving up
 SIMULATED_SECONDS = 2.0  # s: the paper's simulation time
 SIMULATION_HZ = 1000  # Hz: the paper's simulation rate
 LEGACY_GENERATOR = "column"  # the generator of datasets whose config has no "generator" key
+# What a config without the key means: the settings of datasets made before the key existed.
+# ``to_dict`` leaves out a key at its legacy value, so such datasets keep their metadata.json bytes
+# (and resume); ``layout.config_from`` puts the legacy value back when reading.
+LEGACY = {"generator": LEGACY_GENERATOR, "camera": "fit", "settle": False}
+
+# Camera rules by name: (scene, image side px) -> CameraSpec (see goalrl.towers.render).
+CAMERAS: Registry[Any] = Registry("camera", {
+    "fixed": "goalrl.towers.render:fixed_camera",
+    "fit": "goalrl.towers.render:frame_camera",
+})
 
 
 @dataclass(frozen=True)
@@ -30,8 +41,16 @@ class GenerateConfig:
     """scene groups, in order (see ``towers.SCENE_GROUPS``; ``all``: every paper group)"""
     per_group: int
     """scenes per group (the paper: 1000)"""
-    generator: str = "column"
-    """tower generator (``towers.GENERATORS``): column (one block per level) or dropper (heightmap)"""
+    generator: str = towers.DEFAULT_GENERATOR
+    """tower generator (``towers.GENERATORS``): dropper (heightmap, Tetris-like) or column (one block
+    per level, datasets made before)"""
+    camera: str = "fixed"
+    """camera (``CAMERAS``): fixed (one distance, the same pixels per metre in every group) or fit
+    (zoomed to fit each tower, datasets made before)"""
+    settle: bool = True
+    """a tower kept unstable is simulated once, past tau, until it is at rest again or ``seconds``
+    end (same label and final poses as the full run, within 1 mm; docs/dataset.md); --no-settle:
+    stop at tau, then run the full seconds again from t = 0, as datasets made before"""
     image_size: int = 224
     """side of the square images, px (32..800)"""
     backend: str = "pybullet"
@@ -49,16 +68,15 @@ class GenerateConfig:
 
     def __post_init__(self) -> None:
         towers.GENERATORS.check(self.generator)
+        CAMERAS.check(self.camera)
 
     def to_dict(self) -> dict[str, Any]:
-        """The config as JSON-ready values. A column dataset records no ``generator`` key: datasets
-        made before the choice existed have none, so their metadata.json (and the golden checksum)
-        stay byte-identical and they still resume."""
+        """The config as JSON-ready values, without the keys at their ``LEGACY`` value: datasets
+        made before those choices existed have none, so their metadata.json stays byte-identical
+        and they still resume."""
         d = asdict(self)
         d["groups"] = list(self.groups)
-        if d["generator"] == LEGACY_GENERATOR:
-            del d["generator"]
-        return d
+        return {k: v for k, v in d.items() if k not in LEGACY or v != LEGACY[k]}
 
 
 @dataclass
@@ -86,7 +104,7 @@ _WORKER: dict[str, Any] = {}  # per-process cache: one backend and one renderer
 
 
 def _tools(config: GenerateConfig) -> tuple[Backend, Any]:
-    key = (config.backend, config.image_size)
+    key = (config.backend, config.image_size, config.camera)
     if _WORKER.get("key") != key:
         from goalrl.backends import make_backend
         from goalrl.towers.render import Renderer
@@ -94,7 +112,8 @@ def _tools(config: GenerateConfig) -> tuple[Backend, Any]:
         for old in ("backend", "renderer"):
             if old in _WORKER:
                 _WORKER[old].close()
-        _WORKER.update(key=key, backend=make_backend(config.backend), renderer=Renderer(config.image_size))
+        renderer = Renderer(config.image_size, CAMERAS.get(config.camera))
+        _WORKER.update(key=key, backend=make_backend(config.backend), renderer=renderer)
     return _WORKER["backend"], _WORKER["renderer"]
 
 
@@ -105,17 +124,20 @@ def sample_labelled(
     """Sample towers from the scene's own generator until one has the designated label.
 
     Returns (scene, result, attempts, stable attempts); RuntimeError after ``max_attempts``.
-    ``clock`` (if given) accumulates seconds under "sample" and "simulate".
+    ``clock`` (if given) accumulates seconds under "sample" and "simulate". With ``config.settle``
+    a tower that may be kept unstable is simulated on past tau until it is at rest again (stop
+    reason "settled"), so its result already holds the final poses of the after frame.
     """
     clock = {} if clock is None else clock
     rng = towers.scene_rng(config.seed, group, index)
     want = designated_label(config, index)
+    settle = config.settle and want is not True
     stable_seen = 0
     for attempt in range(1, config.max_attempts + 1):
         t0 = time.perf_counter()
         scene = towers.sample_tower(group, rng, config.generator)
         t1 = time.perf_counter()
-        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz)
+        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz, settle=settle)
         clock["sample"] = clock.get("sample", 0.0) + t1 - t0
         clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
         stable_seen += int(result.stable)
@@ -137,7 +159,8 @@ def _run_to_the_end(
     """The full-run result when the backend stopped early because a block moved.
 
     The after-simulation frame must show the tower at t = T, not the moment a block passed tau.
-    (Early "at_rest" stops already show the final state: nothing moves any more.)
+    (Early "at_rest" and "settled" stops already show the final state: nothing moves any more.)
+    Only datasets made with ``settle=False`` get here: the whole run again, from t = 0.
     """
     if result.stop_reason != "moved":
         return result
@@ -158,6 +181,10 @@ def generate_scene(config: GenerateConfig, group: str, index: int, split: str) -
     image, mask, after = (encode_png(frames.rgb), encode_png(frames.mask), encode_png(frames.after))
     t3 = time.perf_counter()
     row = _row(config, group, index, split, scene, result, attempts, stable_seen)
+    if config.camera != LEGACY["camera"]:  # fit: a scale per tower, and datasets made before had none
+        from goalrl.towers.render import pixels_per_metre
+
+        row["pixels_per_metre"] = round(pixels_per_metre(frames.camera), 6)
     timings.update(render=t2 - t1, encode=t3 - t2)
     return SceneOutput(row, image, mask, after, timings)
 

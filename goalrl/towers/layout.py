@@ -181,7 +181,7 @@ def metadata(config: GenerateConfig) -> dict[str, Any]:
         "goalrl_version": __version__,
         "seed": config.seed,
         "config": config.to_dict(),
-        "generator": _generator_params(),
+        "generator": _generator_params(config),
         "label": {"definition": _label_definition(), "stable": 1, "unstable": 0},
         "balance": "natural rate" if config.natural_rate else "even index stable, odd unstable",
         "split": "fixed 50/50 per group from the seed (stratified by designated label)",
@@ -204,10 +204,11 @@ def read_record(root: str | Path, scene_id: str) -> dict[str, Any]:
 
 
 def config_from(meta: dict[str, Any]) -> GenerateConfig:
-    """The GenerateConfig recorded in a metadata.json dict."""
-    from goalrl.towers.jobs import GenerateConfig
+    """The GenerateConfig recorded in a metadata.json dict; a key it lacks has its ``jobs.LEGACY``
+    value (a dataset made before that choice existed: column towers, the fit camera, full runs)."""
+    from goalrl.towers.jobs import LEGACY, GenerateConfig
 
-    fields = dict(meta["config"])
+    fields = {**LEGACY, **meta["config"]}
     fields["groups"] = tuple(fields["groups"])
     return GenerateConfig(**fields)
 
@@ -218,22 +219,32 @@ def _label_definition() -> str:
     return LABEL_DEFINITION.format(tau=TAU_RELATIVE)
 
 
-def _generator_params() -> dict[str, Any]:
-    from goalrl.towers import render
+def _generator_params(config: GenerateConfig) -> dict[str, Any]:
+    """The constants behind ``config``'s towers and images: the blocks, the generator's own, the
+    camera's (a column dataset with the fit camera records what datasets made before recorded)."""
+    from goalrl.towers import dropper, render
     from goalrl.towers import sampling as towers
 
-    return json.loads(dumps({
+    params: dict[str, Any] = {
         "block_size_m": towers.BLOCK_SIZE,
         "nonuni_sigma": towers.NONUNI_SIGMA,
         "nonuni_delta": towers.NONUNI_DELTA,
-        "yaw_turn_prob": towers.YAW_TURN_PROB,
-        "offset_spread_m": towers.OFFSET_SPREAD,
-        "depth_spread_m": towers.DEPTH_SPREAD,
         "camera_elevation_deg": render.ELEVATION_DEG,
         "camera_fov_deg": render.FOV_DEG,
-        "frame_margin": render.FRAME_MARGIN,
         "wood_texture_seed": render.WOOD_TEXTURE_SEED,
-    }))
+    }
+    if config.generator == "column":
+        params.update(yaw_turn_prob=towers.YAW_TURN_PROB, offset_spread_m=towers.OFFSET_SPREAD,
+                      depth_spread_m=towers.DEPTH_SPREAD)
+    elif config.generator == "dropper":
+        params.update(dropper_cell_m=dropper.RESOLUTION, dropper_support_patch_cells=dropper.SUPPORT_PATCH,
+                      dropper_table_m=dropper.TABLE, dropper_orientations=dropper.ORIENTATIONS,
+                      dropper_max_restarts=dropper.MAX_RESTARTS)
+    if config.camera == "fit":
+        params["frame_margin"] = render.FRAME_MARGIN
+    elif config.camera == "fixed":
+        params["camera_distance_m"] = render.FIXED_DISTANCE
+    return json.loads(dumps(params))
 
 
 def prepare_folder(root: Path, config: GenerateConfig) -> None:
@@ -260,11 +271,10 @@ def prepare_folder(root: Path, config: GenerateConfig) -> None:
 def _check_same(root: Path, have: dict[str, Any], want: dict[str, Any]) -> None:
     if have == want:
         return
-    diffs = [
-        f"{k}: {have.get('config', {}).get(k)!r} != {v!r}"
-        for k, v in want["config"].items()
-        if have.get("config", {}).get(k) != v
-    ]
+    from goalrl.towers.jobs import LEGACY
+
+    had, wanted = ({**LEGACY, **m.get("config", {})} for m in (have, want))  # keys left out: legacy
+    diffs = [f"{k}: {had.get(k)!r} != {v!r}" for k, v in wanted.items() if had.get(k) != v]
     diffs += [k for k in want if k != "config" and have.get(k) != want[k]]
     raise ValueError(
         f"{root} holds a dataset made with another configuration ({'; '.join(diffs)}); "

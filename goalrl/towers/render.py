@@ -1,16 +1,29 @@
 """Scene -> images: RGB before simulation, foreground mask, and the frame after simulation.
 
-The camera faces the tower from the front (-y, looking along +y) at a fixed elevation; its target
-is the centre of the scene's bounding box and its distance is the smallest that fits the whole box
-in view with a margin, so every tower is centred whatever its height. Blocks carry a procedural
-wood texture made here with numpy (no downloaded assets); lighting is fixed (see
-``goalrl.backends.pybullet_render``). PNG encoding is deterministic: same arrays, same bytes.
+The camera faces the tower from the front (-y, looking along +y) at a fixed elevation and aims at
+the centre of the scene's bounding box, so every tower is centred. Its distance is set by the
+dataset's camera mode (``towers.jobs.CAMERAS``):
+
+- ``fixed_camera`` (the default): one distance for every scene group, ``FIXED_DISTANCE`` m, so a
+  block has the same size in pixels in a 4-block and a 14-block image. ``pixels_per_metre`` (the
+  image scale in the plane through the target, square to the view axis) is then the same for
+  every tower: ``size / 2 / (FIXED_DISTANCE * tan(FOV_DEG / 2))``, 5.92 px/m at 224 px.
+  ``FIXED_DISTANCE`` is the 99th percentile of the distance ``frame_camera`` picks, in the group of
+  the tallest towers (14B-2D-NonUni, 1000 dropper draws), so at least 99 % of every group's towers
+  fit in ``1 / FRAME_MARGIN`` of the image; the rest are cut at the top and bottom.
+- ``frame_camera`` ("fit"): the smallest distance that fits the scene's box in view with a margin
+  (a zoom per tower: datasets made before the fixed camera, single-block stacking's scenes).
+
+Blocks carry a procedural wood texture made here with numpy (no downloaded assets); lighting is
+fixed (see ``goalrl.backends.pybullet_render``). PNG encoding is deterministic: same arrays, same
+bytes.
 """
 
 from __future__ import annotations
 
 import io
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +37,7 @@ MAX_IMAGE_SIZE = 800  # px: the paper's resolution
 ELEVATION_DEG = 12.0  # camera elevation above the horizontal, degrees
 FOV_DEG = 35.0  # vertical field of view, degrees
 FRAME_MARGIN = 1.15  # the bounding box fills 1 / margin of the image's smaller side
+FIXED_DISTANCE = 60.0  # m: the fixed camera's distance to the tower centre (see the docstring)
 NEAR_CLIP = 0.1  # m
 WOOD_TEXTURE_SIZE = 256  # px: side of the square wood texture
 WOOD_TEXTURE_SEED = 20161  # the texture is the same for every dataset
@@ -36,11 +50,16 @@ PNG_COMPRESS_LEVEL = 6  # zlib level; fixed so files are byte-identical run to r
 
 @dataclass(frozen=True)
 class RenderedScene:
-    """Before frame ``rgb`` uint8 (H, W, 3), foreground ``mask`` bool (H, W), ``after`` uint8 or None."""
+    """Before frame ``rgb`` uint8 (H, W, 3), foreground ``mask`` bool (H, W), ``after`` uint8 or
+    None, and the ``camera`` that took them."""
 
     rgb: np.ndarray
     mask: np.ndarray
     after: np.ndarray | None
+    camera: CameraSpec
+
+
+CameraRule = Callable[[Scene, int], CameraSpec]  # (scene, image side px) -> the camera
 
 
 def check_image_size(size: int) -> int:
@@ -55,21 +74,45 @@ def check_image_size(size: int) -> int:
 
 
 def frame_camera(scene: Scene, size: int) -> CameraSpec:
-    """A front-facing camera at ``ELEVATION_DEG`` that centres the scene's bounding box."""
-    lo, hi = scene.bounds()
-    if not len(scene):
-        lo, hi = np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 1.0])
-    target = (lo + hi) / 2
+    """The "fit" camera: front-facing at ``ELEVATION_DEG``, centred on the scene's bounding box, as
+    close as fits the whole box in ``1 / FRAME_MARGIN`` of the image."""
+    lo, hi = _box(scene)
+    return _front_camera(lo, hi, fit_distance(lo, hi), size)
+
+
+def fixed_camera(scene: Scene, size: int) -> CameraSpec:
+    """The "fixed" camera: as ``frame_camera`` but always ``FIXED_DISTANCE`` m from the box centre."""
+    lo, hi = _box(scene)
+    return _front_camera(lo, hi, FIXED_DISTANCE, size)
+
+
+def fit_distance(lo: np.ndarray, hi: np.ndarray) -> float:
+    """Eye-to-centre distance (m) that fits the box ``lo``..``hi`` in ``1 / FRAME_MARGIN`` of a square
+    image: its half extents across and up the image set it; its half depth brings its front closer."""
     half = (hi - lo) / 2
-    tan_half = math.tan(math.radians(FOV_DEG) / 2)
-    # The box's half extent across and up the image; its half depth brings its front face closer.
     e = math.radians(ELEVATION_DEG)
-    across = half[0]
     up = half[2] * math.cos(e) + half[1] * math.sin(e)
     depth = half[1] * math.cos(e) + half[2] * math.sin(e)
-    distance = FRAME_MARGIN * max(across, up) / tan_half + depth
+    return FRAME_MARGIN * max(float(half[0]), up) / math.tan(math.radians(FOV_DEG) / 2) + depth
+
+
+def pixels_per_metre(camera: CameraSpec) -> float:
+    """Image scale (px per m) in the plane through the camera's target, square to its view axis."""
+    focal = camera.height / 2 / math.tan(math.radians(camera.fov_deg) / 2)
+    return focal / float(np.linalg.norm(np.subtract(camera.eye, camera.target)))
+
+
+def _box(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    if not len(scene):
+        return np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 1.0])
+    return scene.bounds()
+
+
+def _front_camera(lo: np.ndarray, hi: np.ndarray, distance: float, size: int) -> CameraSpec:
+    target = (lo + hi) / 2
+    e = math.radians(ELEVATION_DEG)
     eye = target + distance * np.array([0.0, -math.cos(e), math.sin(e)])
-    far = distance + 10 * float(np.linalg.norm(half)) + 10.0
+    far = distance + 10 * float(np.linalg.norm((hi - lo) / 2)) + 10.0
     return CameraSpec(tuple(eye.tolist()), tuple(target.tolist()), FOV_DEG, size, size, NEAR_CLIP, far)
 
 
@@ -96,23 +139,25 @@ def _smooth_noise(rng: np.random.Generator, size: int, cells: tuple[int, int]) -
 
 
 class Renderer:
-    """Draws scenes at ``size`` x ``size`` px; holds one TinyRenderer client (call ``close``)."""
+    """Draws scenes at ``size`` x ``size`` px with the ``camera`` rule (``fixed_camera`` or
+    ``frame_camera``); holds one TinyRenderer client (call ``close``)."""
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, camera: CameraRule = fixed_camera) -> None:
         self.size = check_image_size(size)
+        self.camera = camera
         self._client = TinyRendererClient(wood_texture())
 
     def render(
         self, scene: Scene, final_poses: tuple[np.ndarray, np.ndarray] | None = None
     ) -> RenderedScene:
         """Before frame + mask of ``scene``; the after frame when ``final_poses`` (centres (N, 3) m,
-        quaternions (N, 4) xyzw) are given. Both frames use the same camera (framed on ``scene``)."""
-        camera = frame_camera(scene, self.size)
+        quaternions (N, 4) xyzw) are given. Both frames use the same camera (placed for ``scene``)."""
+        camera = self.camera(scene, self.size)
         if final_poses is None:
             before: Frame = self._client.draw(scene, camera)
-            return RenderedScene(before.rgb, before.mask, None)
+            return RenderedScene(before.rgb, before.mask, None, camera)
         before, after = self._client.draw_before_after(scene, camera, final_poses)
-        return RenderedScene(before.rgb, before.mask, after)
+        return RenderedScene(before.rgb, before.mask, after, camera)
 
     def close(self) -> None:
         self._client.close()

@@ -1,8 +1,9 @@
 """Tower generators for the paper's 16 scene groups ``{4,6,10,14}B-{2D,3D}-{Uni,NonUni}``.
 
-``sample_tower(group, rng, generator)`` dispatches to a generator of ``GENERATORS``: "column" (here,
-the default) or "dropper" (``goalrl.towers.dropper``: the heightmap dropper of Battaglia et al.'s
-framework, Tetris-like 2D towers with upright blocks; see docs/dataset.md, "Generators").
+``sample_tower(group, rng, generator)`` dispatches to a generator of ``GENERATORS``: "dropper"
+(``goalrl.towers.dropper``, the default: the heightmap dropper of Battaglia et al.'s framework,
+Tetris-like 2D towers with upright blocks; see docs/dataset.md, "Generators") or "column" (here:
+one block per level, the datasets made before the dropper).
 
 The column generator builds towers bottom-up: each new block is dropped
 straight down at a random horizontal offset around the tower axis and comes to rest on the ground
@@ -52,6 +53,7 @@ OFFSET_SPREAD = {
 DEPTH_SPREAD = {4: 0.45, 6: 0.4, 10: 0.4, 14: 0.35}
 SUPPORT_EPS = 1e-9  # m: footprints must overlap by more than this for one block to rest on another
 
+DEFAULT_GENERATOR = "dropper"  # of sample_tower and of new datasets (towers.jobs.GenerateConfig)
 # Tower generators by name: f(group, rng) -> Scene. "column" is the one described above; "dropper"
 # (goalrl.towers.dropper) drops blocks on a heightmap as Battaglia et al.'s framework does.
 GENERATORS: Registry[Callable[[str, np.random.Generator], Scene]] = Registry("generator", {
@@ -91,7 +93,7 @@ def scene_rng(seed: int, group: str, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(group.encode()), index])
 
 
-def sample_tower(group: str, rng: np.random.Generator, generator: str = "column") -> Scene:
+def sample_tower(group: str, rng: np.random.Generator, generator: str = DEFAULT_GENERATOR) -> Scene:
     """Build one tower of ``group`` bottom-up from ``rng`` with the named ``generator`` (see
     ``GENERATORS``); the result passes ``Scene.validate()`` and its ``meta`` holds ``{"group": group}``.
 
