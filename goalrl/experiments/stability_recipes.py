@@ -1,10 +1,11 @@
 """Shared parts of the stability recipes: scales, the cached dataset, train + evaluate, paper numbers.
 
 All stability recipes of one scale share one dataset with all 16 scene groups,
-``<data-root>/stability-<scale>`` (generated once through ``goalrl data generate``, then reused), so
-the intra-group, cross-group, generalization and CAM recipes see the same fixed 50/50 split, as in
-the paper. Runs go to ``<runs>/<recipe>-<scale>/<run name>``; each model is a cell of
-``goalrl.experiments.cells`` (``--workers`` processes or ``--executor ray`` tasks).
+``<data-root>/stability-<scale>-<generator>-n<N>-s<seed>`` (``stability_data.dataset_folder``;
+generated once through ``goalrl data generate``, then reused), so the intra-group, cross-group,
+generalization and CAM recipes see the same fixed 50/50 split, as in the paper. Runs go to
+``<runs>/<recipe>-<scale>/<run name>``; each model is a cell of ``goalrl.experiments.cells``
+(``--workers`` processes or ``--executor ray`` tasks).
 """
 
 from __future__ import annotations
@@ -98,12 +99,12 @@ def ensure_data(args: argparse.Namespace, scale: Scale) -> Path:
     ``--data DIR`` skips generation and uses DIR as it is (e.g. a partly generated folder whose
     index was rebuilt); the recipes report the per-group counts they actually found.
     """
-    from goalrl.experiments.stability_data import generate_dataset
+    from goalrl.experiments.stability_data import dataset_folder, generate_dataset
     from goalrl.towers.layout import index_path
 
     if args.data is not None:
         return args.data
-    out = args.data_root / f"stability-{args.scale}-n{scale.per_group}-s{args.seed}"
+    out = dataset_folder(args.data_root, args.scale, scale.per_group, args.seed)
     index = index_path(out)
     if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
         return out
