@@ -8,11 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from PIL import Image
 
 from goalrl.cli import main as goalrl_main  # noqa: E402
 from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
 from goalrl.towers.layout import image_path, read_index  # noqa: E402
-from goalrl.vision.predict import EVAL_NAME, load_model, predict_images  # noqa: E402
+from goalrl.vision.data import load_split
+from goalrl.vision.predict import (
+    EVAL_NAME,
+    accuracy_report,
+    load_model,
+    predict_images,
+    predict_proba,
+)
 from goalrl.vision.train import TrainConfig, fit  # noqa: E402
 
 EVAL_KEYS = {
@@ -37,12 +45,29 @@ def trained(tiny: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path,
     return run, fit(cfg)
 
 
-def test_smoke_training_beats_chance(trained: tuple[Path, dict]) -> None:
-    run, report = trained
+def test_smoke_training_beats_the_majority_baseline(trained: tuple[Path, dict]) -> None:
+    _, report = trained
     assert report["n"] == 32
     assert report["majority_baseline_per_group"] == {"4B-2D-Uni": 0.5}
-    assert report["accuracy"] >= 0.75
-    assert (run / "learning_curve.png").stat().st_size > 1000
+    assert report["accuracy"] >= 0.75  # held-out scenes: 0.5 is chance
+
+
+def test_the_model_fits_its_own_training_data(trained: tuple[Path, dict], tiny: Path) -> None:
+    loaded = load_model(trained[0])
+    split = load_split(tiny, "train", None, 32, masks=False, progress=False)
+    accuracy = accuracy_report(predict_proba(loaded.model, split.images), split)["accuracy"]
+    assert len(split) == 32 and accuracy >= 0.9  # vs 0.5 for a constant answer
+
+
+def test_history_and_learning_curve_follow_the_training(trained: tuple[Path, dict]) -> None:
+    run, report = trained
+    history = json.loads((run / "history.json").read_text())
+    assert [row["epoch"] for row in history] == list(range(1, 21))
+    assert history[-1]["train_loss"] < 0.6 * history[0]["train_loss"]  # it learned (0.36 vs 0.69)
+    assert history[-1]["test_accuracy"] == report["accuracy"]  # the last epoch's model is reported
+    with Image.open(run / "learning_curve.png") as img:
+        img.load()
+        assert img.format == "PNG" and img.width > img.height >= 200  # two panels side by side
 
 
 def test_eval_json_schema(trained: tuple[Path, dict]) -> None:
@@ -50,8 +75,9 @@ def test_eval_json_schema(trained: tuple[Path, dict]) -> None:
     on_disk = json.loads((run / EVAL_NAME).read_text())
     assert set(on_disk) == EVAL_KEYS
     assert on_disk == report
-    assert set(on_disk["accuracy_per_group"]) == {"4B-2D-Uni"}
-    assert 0.0 <= on_disk["accuracy_per_group"]["4B-2D-Uni"] <= 1.0
+    assert on_disk["accuracy_per_group"] == {"4B-2D-Uni": report["accuracy"]}  # one group: the same
+    assert on_disk["n_per_group"] == {"4B-2D-Uni": 32}
+    assert (on_disk["model"], on_disk["image_size"], on_disk["masks"]) == ("vgg", 32, False)
 
 
 def test_checkpoint_holds_provenance(trained: tuple[Path, dict]) -> None:
