@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.goalrl-installed
 
-.PHONY: demo test lint typecheck pytest install browser clean
+.PHONY: demo test lint typecheck pytest results-check install browser clean
 
 install: $(STAMP)
 
@@ -36,7 +36,11 @@ browser:
 pytest: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
-test: lint typecheck pytest
+# every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt)
+results-check: $(STAMP)
+	$(BIN)/python -m goalrl.results --check
+
+test: lint typecheck results-check pytest
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

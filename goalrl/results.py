@@ -1,4 +1,4 @@
-"""`python -m goalrl.results [--check]`: the entry point; the code is in goalrl.core.results."""
+"""`python -m goalrl.results [--check | --render-md]`: the entry point; the code is in goalrl.core.results."""
 
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import sys
 import time
@@ -32,7 +33,13 @@ from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
 from goalrl.experiments.cells import run_cells
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import RunCell, finished_cell, train_cell
+from goalrl.experiments.runs import (
+    RunCell,
+    finished_cell,
+    note_run_code,
+    summarize_run,
+    train_cell,
+)
 from goalrl.robot.episode import (
     Policy,
     RobotEpisode,
@@ -71,8 +78,8 @@ def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Pa
     for cell in cells.values():
         if finished_cell(cell) is None:
             print(f"training {cell.cfg.blocks}-block GDQN+DT ({cell.cfg.steps} steps) -> {cell.out}")
-    run_cells(train_cell, list(cells.values()), workers=args.workers, executor=args.executor,
-              finished=finished_cell)
+    note_run_code(run_cells(train_cell, list(cells.values()), workers=args.workers,
+                            executor=args.executor, finished=finished_cell))
     return {n: given[n] if n in given else cells[n].out for n in blocks}
 
 
@@ -109,6 +116,18 @@ def rate(flags: Sequence[bool]) -> tuple[float, float]:
     """Success rate and its binomial standard error."""
     p = sum(flags) / len(flags) if flags else 0.0
     return p, math.sqrt(p * (1 - p) / len(flags)) if flags else 0.0
+
+
+def training_row(blocks: int, run: Path) -> Row | None:
+    """The policy's own training run: best-epoch SR (the paper's metric), final and last-10 SR
+    (one seed: no spread); None for a run folder without results.json."""
+    path = run / "results.json"
+    if not path.is_file():
+        return None
+    res = json.loads(path.read_text())
+    ours, spread = summarize_run(str(run), res).sr_metrics()
+    return Row(f"{blocks} blocks, the policy's training run ({len(res['history'])} test epochs)",
+               ours, {"SR": PAPER_GDQN_SR[blocks]}, spread)
 
 
 def rows_for(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> list[Row]:
@@ -176,7 +195,9 @@ def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
 
 
 def notes_for(extra: dict[str, Any], scale: str) -> str:
-    lines = [f"Scale {scale}. SR ± binomial standard error. Env rows: first episode of each of K "
+    lines = [f"Scale {scale}. Training-run rows: the test epochs of the policy's own training "
+             "run (one seed, so no spread); the policy rolled below is its best epoch's. Other "
+             "rows: SR ± binomial standard error. Env rows: first episode of each of K "
              "batched envs (one seed, so every backend sees the same targets and spawns). Baxter "
              "rows: single episodes rolled in the pybullet env, executed on a 3 cm grid (the env's "
              "5 cm cell is outside Baxter's verified workspace), success = env success AND every "
@@ -214,9 +235,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         policy = load_policy(runs[n])
         outcomes = env_rates(policy, n, episodes, args.seed)
         robot[n] = robot_runs(policy, n, robot_eps, args.seed)
-        rows += rows_for(n, outcomes, robot[n])
+        trained = training_row(n, Path(runs[n]))
+        new = [*([trained] if trained else []), *rows_for(n, outcomes, robot[n])]
+        rows += new
         extra[f"{n} blocks"] = summary(outcomes, robot[n], args.seed)
-        for row in rows[-5:]:
+        for row in new:
             print(f"{row.label}: SR {row.ours['SR']:.3f}")
     record(Path(args.record), robot)
     write_results(NAME, rows, title="Target stacking: env backends vs Baxter-executed (SR)",

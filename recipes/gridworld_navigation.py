@@ -2,7 +2,8 @@
 
 Paper (best test epoch, success = goal reached by a shortest path): 5x5 DQN 0.67 / GDQN 0.97,
 7x7 DQN 0.67 / GDQN 0.95. Runs each (size, agent) cell over ``--seeds`` seeds and writes
-results/gridworld_navigation.json + .md with mean ± std beside the paper's numbers.
+results/gridworld_navigation.json + .md: best-epoch SR (the paper's metric), final-epoch SR and the
+mean SR of the last 10 test epochs, each mean ± std over seeds, beside the paper's numbers.
 
     python recipes/gridworld_navigation.py --scale paper [--workers 2]  # 100K / 300K steps per run
 """
@@ -45,19 +46,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     summaries = run_grid({run_title(cfg): cfg for cfg in configs.values()}, seeds,
                          Path(args.runs) / NAME, workers=args.workers, executor=args.executor,
                          progress=not args.no_progress, reuse_only=args.reuse_only)
+    missing: list[str] = []
     for (size, agent), paper in PAPER.items():
         cfg = configs[size, agent]
         s = summaries[run_title(cfg)]
-        if s is None:
-            continue
         label = f"{size}x{size} {agent.upper()}"
-        rows.append(Row(label, {"SR": s.success_rate, "final SR": s.final_success_rate},
-                        {"SR": paper}, {"SR": s.success_rate_std}))
+        if s is None:
+            missing.append(label)
+            continue
+        ours, spread = s.sr_metrics()  # best-epoch, final and last-10 SR, std over seeds
+        rows.append(Row(label, ours, {"SR": paper}, spread))
         run_wall += s.wall_time_s
         cells[label] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
         print(f"{label}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} (paper {paper})")
-    notes = (f"Scale {args.scale}, {len(seeds)} seeds; SR = best test epoch (as the paper), mean ± std "
-             "over seeds; final SR = last epoch. Wall time: sum over the runs (shared 2-core machine). Success = goal reached by a shortest path.")
+    notes = (f"Scale {args.scale}, {len(seeds)} seeds; the per-epoch SR of every run is in the JSON "
+             "(extra.cells). Wall time: sum over the runs (shared 2-core machine). Success = goal "
+             "reached by a shortest path, in ours and in the paper.")
+    if missing:
+        notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
     write_results(NAME, rows, title="Gridworld navigation: DQN vs GDQN", out_dir=args.results,
                   config={"scale": args.scale, "seeds": seeds}, wall_time_s=max(time.perf_counter() - start, run_wall),
                   notes=notes, extra={"cells": cells})

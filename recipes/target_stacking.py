@@ -1,6 +1,7 @@
 """Recipe: target stacking with DQN, GDQN, GDQN+OR, GDQN+DT (the paper's table) plus GDQN+HER,
 GDQN+DT+HER, GDQN+PL and DQN+PL (ours; PL: the placement reward), for 2 / 3 / 4 blocks; SR and OR
-of the best test epoch, mean ± std over seeds.
+of the best test epoch (the paper's metric) beside the final-epoch SR and the mean SR of the
+last 10 test epochs, mean ± std over seeds.
 
 Paper SR: DQN 0.70/0.43/0.00, GDQN 0.72/0.67/0.17, GDQN+OR 0.77/0.63/0.55, GDQN+DT 0.78/0.65/0.56;
 OR: DQN 0.70/0.43/0.03, GDQN 0.82/0.76/0.41, GDQN+OR 0.84/0.86/0.73, GDQN+DT 0.88/0.83/0.79.
@@ -83,16 +84,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             if s is None:
                 missing.append(f"{n} blocks {variant}")
                 continue
-            rows.append(Row(f"{n} blocks {variant.upper()}",
-                            {"SR": s.success_rate, "OR": s.overlap_ratio},
+            sr, sr_spread = s.sr_metrics()
+            spread = {**sr_spread, "OR": s.overlap_ratio_std or 0.0} if len(seeds) > 1 else sr_spread
+            rows.append(Row(f"{n} blocks {variant.upper()}", {**sr, "OR": s.overlap_ratio},
                             {"SR": paper_value(PAPER_SR, variant, n), "OR": paper_value(PAPER_OR, variant, n)},
-                            {"SR": s.success_rate_std, "OR": s.overlap_ratio_std or 0.0}))
+                            spread))
             run_wall += s.wall_time_s
             cells[f"{n} {variant}"] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
-            print(f"{n} blocks {variant}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f}, "
-                  f"OR {s.overlap_ratio:.3f}")
+            print(f"{n} blocks {variant}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} "
+                  f"(final {s.final_success_rate:.3f}), OR {s.overlap_ratio:.3f}")
     notes = (f"Scale {args.scale} ({STEPS[args.scale]} training steps per run), {len(seeds)} seeds; "
-             "SR/OR of the best test epoch (as the paper), mean ± std over seeds. Wall time: sum over the runs (shared 2-core machine). "
+             "SR/OR of the best test epoch (as the paper), final / last-10 SR of the same runs, "
+             "mean ± std over seeds; the per-epoch SR / OR of every run is in the JSON "
+             "(extra.cells). Wall time: sum over the runs (shared 2-core machine). "
+             "Rows in upper case without a paper number are ours, not the paper's. "
              "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal. "
              "PL (ours): the placement reward, sparse + 1 for a block that comes to rest wholly inside "
              "the target, - 1 for one with a cell outside.")

@@ -1,11 +1,17 @@
-"""The RL recipes at smoke scale: they run, write results JSON + markdown with the paper's numbers."""
+"""The RL recipes at smoke scale: they run, write results JSON + markdown with the paper's numbers,
+the best-epoch, final and last-10 SR with per-epoch histories, and reuse a finished run only while
+its recorded code is unchanged (also when it was trained in a worker process)."""
 
 from __future__ import annotations
 
 import json
+import statistics
 from pathlib import Path
 
 import pytest
+
+from goalrl.core.provenance import digest
+from goalrl.core.results import SR_COLUMNS
 
 
 def smoke(tmp_path: Path, *extra: str) -> list[str]:
@@ -14,18 +20,40 @@ def smoke(tmp_path: Path, *extra: str) -> list[str]:
 
 
 def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
-    assert load_recipe("gridworld_navigation").main(smoke(tmp_path)) == 0
+    assert load_recipe("gridworld_navigation").main(smoke(tmp_path, "--seeds", "2")) == 0
     res = json.loads((tmp_path / "results" / "gridworld_navigation.json").read_text())
     labels = [row["label"] for row in res["rows"]]
     assert labels == ["5x5 DQN", "5x5 GDQN", "7x7 DQN", "7x7 GDQN"]
     assert [row["paper"]["SR"] for row in res["rows"]] == [0.67, 0.97, 0.67, 0.95]
-    assert "| 5x5 GDQN |" in (tmp_path / "results" / "gridworld_navigation.md").read_text()
+    assert all(set(row["ours"]) == set(SR_COLUMNS) for row in res["rows"])
+    assert all(set(row["spread"]) == set(SR_COLUMNS) for row in res["rows"])  # 2 seeds: a spread
+    runs = res["extra"]["cells"]["5x5 GDQN"]["runs"]
+    for run in runs:  # the per-epoch history is kept; final and last-10 come from it
+        assert len(run["success_rate_history"]) == 5
+        assert run["final_success_rate"] == run["success_rate_history"][-1]
+        assert run["last_success_rate"] == statistics.fmean(run["success_rate_history"][-10:])
+    row = res["rows"][1]
+    assert row["ours"]["last-10 SR"] == statistics.fmean(r["last_success_rate"] for r in runs)
+    assert row["spread"]["final SR"] == statistics.pstdev(r["final_success_rate"] for r in runs)
+    assert "recipes/gridworld_navigation.py" in res["provenance"]["code"]["files"]
+    md = (tmp_path / "results" / "gridworld_navigation.md").read_text()
+    assert "| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) |" in md
+    assert "| 5x5 GDQN |" in md and "Provenance: commit " in md
+
+
+def _tamper_code(run: Path) -> None:
+    """Make a run's results.json record a different hash for one file (as if it was edited)."""
+    res = json.loads((run / "results.json").read_text())
+    files = res["provenance"]["code"]["files"]
+    files["goalrl/agents/trainer.py"] = "0" * 64
+    res["provenance"]["code"]["sha256"] = digest(files)
+    (run / "results.json").write_text(json.dumps(res))
 
 
 def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
     recipe = load_recipe("target_stacking")
     argv = smoke(tmp_path, "--blocks", "2", "--variants", "dqn,gdqn+dt+her,gdqn+pl")
-    assert recipe.main(argv) == 0
+    assert recipe.main([*argv, "--workers", "2"]) == 0  # cells trained in worker processes
     path = tmp_path / "results" / "target_stacking.json"
     first = json.loads(path.read_text())
     labels = [row["label"] for row in first["rows"]]
@@ -34,8 +62,18 @@ def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
     assert first["rows"][2]["paper"] == {"SR": None, "OR": None}  # ours: no paper number
     assert first["extra"]["cells"]["2 gdqn+pl"]["config"]["reward"] == "placement"
     assert first["rows"][1]["ours"]["OR"] is not None
-    assert recipe.main([*argv, "--reuse-only"]) == 0  # finished runs are reused, not retrained
+    assert all(set(row["ours"]) == {*SR_COLUMNS, "OR"} and row["spread"] == {}  # one seed
+               for row in first["rows"])
+    assert "goalrl/agents/trainer.py" in first["provenance"]["code"]["files"]
+    assert "| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) | OR (ours) | OR (paper) |" \
+        in path.with_suffix(".md").read_text()
+    assert recipe.main([*argv, "--reuse-only"]) == 0  # runs from the workers reused in-process
     assert json.loads(path.read_text())["rows"] == first["rows"]
+    _tamper_code(tmp_path / "runs" / "target_stacking_smoke" / "2_blocks_dqn" / "seed0")
+    assert recipe.main([*argv, "--reuse-only"]) == 0  # its code "changed": not reused
+    again = json.loads(path.read_text())
+    assert [row["label"] for row in again["rows"]] == labels[1:]
+    assert "Not run yet (no finished runs for all seeds): 2 blocks dqn." in again["notes"]
 
 
 def test_stacking_recipe_rejects_unknown_variant(tmp_path: Path, load_recipe) -> None:

@@ -16,6 +16,7 @@ from goalrl.agents.policy import load_policy
 from goalrl.agents.trainer import METRICS_DIR, train
 from goalrl.cli import main
 from goalrl.core.recording import summarize_recording
+from goalrl.core.provenance import provenance
 from goalrl.experiments.runs import cached_result
 
 TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4", "--no-progress"]
@@ -70,10 +71,14 @@ def test_finished_runs_match_configs_with_new_default_fields(tmp_path: Path) -> 
     cfg = TrainConfig(env="navigation", steps=200, epochs=2)
     old = cfg.resolved().to_dict()
     del old["device"], old["logger"]  # a results.json written before these fields existed
-    (tmp_path / "results.json").write_text(json.dumps({"config": old, "success_rate": 0.5}))
-    assert cached_result(cfg, tmp_path) == {"config": old, "success_rate": 0.5}
+    res = {"config": old, "success_rate": 0.5, "provenance": provenance()}  # code unchanged
+    (tmp_path / "results.json").write_text(json.dumps(res))
+    assert cached_result(cfg, tmp_path) == res
     assert cached_result(dataclasses.replace(cfg, device="cpu"), tmp_path) is None
     assert cached_result(dataclasses.replace(cfg, seed=1), tmp_path) is None
+    del res["provenance"]  # a run written before runs recorded their code: trained again
+    (tmp_path / "results.json").write_text(json.dumps(res))
+    assert cached_result(cfg, tmp_path) is None
 
 
 def test_load_policy_acts_greedily(tiny_run: Path) -> None:

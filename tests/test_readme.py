@@ -48,7 +48,21 @@ def test_readme_results_section_is_current(tmp_path: Path) -> None:
 
     copy = tmp_path / "README.md"
     copy.write_text(TEXT)
-    assert not update_readme(copy, README.parent / "results"), "run: python -m goalrl.core.results"
+    assert not update_readme(copy, README.parent / "results"), "run: python -m goalrl.results"
+
+
+def test_readme_tables_carry_their_notes_and_provenance() -> None:
+    import json
+
+    from goalrl.core.results import provenance_line
+
+    section = TEXT.split("<!-- results:begin", 1)[1].split("<!-- results:end -->", 1)[0]
+    for path in sorted((README.parent / "results").glob("*.json")):
+        data = json.loads(path.read_text())
+        after_title = section.split(f"### {data['title']}\n", 1)[1]
+        own = after_title.split("\n### ", 1)[0]  # this table's part of the section
+        assert data["notes"] in own, f"{path.name}: notes missing beside its README table"
+        assert provenance_line(data) in own
 
 
 @pytest.mark.parametrize("index", range(len(blocks("python"))))

@@ -37,6 +37,7 @@ from goalrl.agents.registry import AGENTS
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.core.logs import plain_torchrl_logs
 from goalrl.envs.registry import ENVS, make_env_from_config
 
@@ -176,6 +177,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
         _record(cfg, out, test_env, shape)
     results = summarize(cfg, history, wall)
     results["cpu_time_s"] = round(cpu, 2)  # this process's CPU time: the one-core cost on a shared machine
+    results["provenance"] = provenance(cells=False)  # git state and the code that ran (run reuse checks it)
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, sort_keys=True))
     plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg), panels=[Panel(
         {"success_rate": "success rate (SR)", "overlap_ratio": "overlap ratio (OR)"},

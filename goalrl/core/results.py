@@ -2,11 +2,19 @@
 
 Every recipe ends with ``write_results(name, rows, ...)``. A row is one table line: a label and,
 for each metric, our value and the paper's (``None`` where the paper has none). Provenance (config,
-seed, goalrl version, wall time, command line) is stored with the numbers.
+seeds, scale, wall time, command line, git commit, the hash of the code that ran) is stored with
+the numbers (``goalrl.core.provenance``). ``render`` turns a results file into its markdown: the
+table WITH its notes and provenance, one code path for ``results/<name>.md`` and the README.
+
+``python -m goalrl.results`` rewrites the README section; ``--render-md`` rewrites every
+``results/*.md`` from its JSON; ``--check`` rehashes the code each results file recorded and fails
+naming the files whose code changed (legacy files without a code hash pass only while listed in
+``results/LEGACY.txt``).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -14,10 +22,19 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.io import atomic_write_text
-from goalrl.core.provenance import provenance
+from goalrl.core.provenance import clear_noted, code_changes, provenance
 from goalrl.core.tables import markdown_table
 
 RESULTS_DIR = Path("results")
+LEGACY_FILE = "LEGACY.txt"  # results files written before code hashes, allowed by name
+# An RL table's success rate: the paper's best test epoch, then what a run ends with.
+SR_COLUMNS = ("SR", "final SR", "last-10 SR")
+SR_NOTE = ("SR of a training run: its best test epoch (the paper's metric, an optimistic pick of "
+           "the best of many noisy epochs); final SR: its last test epoch; last-10 SR: the mean of "
+           "its last 10 test epochs; ± std over seeds (none with one seed) unless the notes say "
+           "otherwise. '-': not in this results file (made before the column existed) or not a "
+           "training run.")
+NO_PROVENANCE = "no provenance (written before code hashes; rerun its recipe to verify)"
 
 
 @dataclass
@@ -44,7 +61,10 @@ def write_results(
     out_dir: Path | str = RESULTS_DIR,
     extra: dict[str, Any] | None = None,
 ) -> tuple[Path, Path]:
-    """Write ``<out_dir>/<name>.json`` and ``<out_dir>/<name>.md``; return both paths."""
+    """Write ``<out_dir>/<name>.json`` and ``<out_dir>/<name>.md``; return both paths.
+
+    ``config`` should name the scale and the seed(s); the markdown is ``render`` of the JSON.
+    """
     out = Path(out_dir)
     payload = {
         "name": name,
@@ -57,67 +77,129 @@ def write_results(
         "extra": extra or {},
     }
     json_path, md_path = out / f"{name}.json", out / f"{name}.md"
-    atomic_write_text(json_path, json.dumps(payload, indent=2, sort_keys=True, default=float))
-    atomic_write_text(md_path, markdown(rows, title=title, notes=notes, wall_time_s=wall_time_s))
+    text = json.dumps(payload, indent=2, sort_keys=True, default=float)
+    atomic_write_text(json_path, text)
+    atomic_write_text(md_path, render(json.loads(text)))
+    clear_noted()  # the cells noted so far belong to this file
     return json_path, md_path
 
 
-def markdown(
-    rows: Sequence[Row], *, title: str, notes: str = "", wall_time_s: float | None = None
-) -> str:
-    """A markdown table with one ``metric (ours)`` and ``metric (paper)`` column per metric."""
-    metrics: list[str] = []
-    for row in rows:
-        for m in [*row.ours, *row.paper]:
-            if m not in metrics:
-                metrics.append(m)
-    header = ["", *[f"{m} {who}" for m in metrics for who in ("(ours)", "(paper)")]]
-    lines = [f"# {title}", "", markdown_table(header, [_cells(row, metrics) for row in rows])]
-    if wall_time_s is not None:
-        lines += ["", f"Wall time: {wall_time_s:.1f} s."]
-    if notes:
-        lines += ["", notes]
+def render(data: dict[str, Any], heading: str = "#") -> str:
+    """A results file's markdown: title, table, run line (scale, seeds, wall time), notes, the
+    SR columns' meaning (RL tables) and its provenance."""
+    rows = [Row(**r) for r in data["rows"]]
+    lines = [f"{heading} {data['title']}", "", table(rows), "", run_line(data)]
+    if data.get("notes"):
+        lines += ["", data["notes"]]
+    if any(m in SR_COLUMNS for m in _metrics(rows)):
+        lines += ["", SR_NOTE]
+    lines += ["", provenance_line(data)]
     return "\n".join(lines) + "\n"
 
 
-def _cells(row: Row, metrics: Sequence[str]) -> list[str]:
-    """The row's label, then ours and the paper's value for each metric."""
-    cells = [row.label]
+def table(rows: Sequence[Row]) -> str:
+    """The table: per metric ``(ours)`` and, when the paper reports it for some row, ``(paper)``.
+
+    An RL table (one with SR) always shows all ``SR_COLUMNS`` first, '-' where a value is missing.
+    A column is in percent (one decimal) when any of its values exceeds 1, else three decimals.
+    """
+    metrics = _metrics(rows)
+    cols: list[tuple[str, str]] = []
     for m in metrics:
-        cells += [_fmt(row.ours.get(m), row.spread.get(m)), _fmt(row.paper.get(m), None)]
-    return cells
+        cols.append((m, "ours"))
+        if any(row.paper.get(m) is not None for row in rows):
+            cols.append((m, "paper"))
+    wide = {m: any(abs(v) > 1.0 for row in rows for v in (row.ours.get(m), row.paper.get(m))
+                   if v is not None) for m in metrics}
+    header = ["", *[f"{m} ({who})" for m, who in cols]]
+    body = [[row.label, *[_fmt(row.ours.get(m), row.spread.get(m), wide[m]) if who == "ours"
+                          else _fmt(row.paper.get(m), None, wide[m]) for m, who in cols]]
+            for row in rows]
+    return markdown_table(header, body)
 
 
-def _fmt(value: float | None, spread: float | None) -> str:
+def _metrics(rows: Sequence[Row]) -> list[str]:
+    found: list[str] = []
+    for row in rows:
+        for m in [*row.ours, *row.paper]:
+            if m not in found:
+                found.append(m)
+    if "SR" in found:
+        found = [*SR_COLUMNS, *[m for m in found if m not in SR_COLUMNS]]
+    return found
+
+
+def _fmt(value: float | None, spread: float | None, wide: bool) -> str:
     if value is None:
         return "-"
-    text = f"{value:.3f}" if abs(value) <= 1.0 else f"{value:.1f}"
-    return f"{text} ± {spread:.3f}" if spread is not None else text
+    digits = 1 if wide else 3
+    text = f"{value:.{digits}f}"
+    return f"{text} ± {spread:.{digits}f}" if spread is not None else text
 
 
-README_BEGIN = "<!-- results:begin (generated by `python -m goalrl.core.results`; do not edit) -->"
+def run_line(data: dict[str, Any]) -> str:
+    """``Scale S, seeds 0, 1, 2; wall time T s.`` from the recorded config."""
+    recorded = data.get("config")
+    config: dict[str, Any] = recorded if isinstance(recorded, dict) else {}
+    seeds = config.get("seeds", config.get("seed"))
+    parts = [f"Scale {config['scale']}" if "scale" in config else "Scale not recorded"]
+    if seeds is not None:
+        seed_list = seeds if isinstance(seeds, list) else [seeds]
+        parts.append(f"seed{'s' if len(seed_list) != 1 else ''} {', '.join(map(str, seed_list))}")
+    wall = data.get("wall_time_s")
+    tail = f"; wall time {wall:.1f} s." if isinstance(wall, int | float) else "."
+    return ", ".join(parts) + tail
+
+
+def provenance_line(data: dict[str, Any]) -> str:
+    """Which code made the file: commit (dirty?), code hash and file count, or that it is legacy."""
+    prov = data.get("provenance") or {}
+    code = prov.get("code")
+    if not isinstance(code, dict):
+        return f"Provenance: {NO_PROVENANCE}."
+    git = prov.get("git") or {}
+    commit = (git.get("commit") or "no git")[:10] + (" (dirty)" if git.get("dirty") else "")
+    return (f"Provenance: commit {commit}, code sha256 {str(code.get('sha256'))[:12]} over "
+            f"{len(code.get('files') or {})} files, written {prov.get('time_utc')}; "
+            "`python -m goalrl.results --check` rehashes them.")
+
+
+README_BEGIN = "<!-- results:begin (generated by `python -m goalrl.results`; do not edit) -->"
 README_END = "<!-- results:end -->"
+_BEGIN_PREFIX = "<!-- results:begin"
+
+
+def _load(path: Path) -> dict[str, Any]:
+    data = json.loads(path.read_text())
+    if not isinstance(data, dict) or "rows" not in data or "title" not in data:
+        raise ValueError(f"{path}: not a results file (no 'rows' / 'title')")
+    return data
 
 
 def summary(results_dir: Path | str = RESULTS_DIR) -> str:
-    """All recipe tables in ``results_dir`` (their markdown files), one section each, sorted."""
-    paths = sorted(Path(results_dir).glob("*.json"))
-    parts = []
-    for path in paths:
-        data = json.loads(path.read_text())
-        rows = [Row(**r) for r in data["rows"]]
-        table = markdown(rows, title=data["title"], wall_time_s=data.get("wall_time_s"))
-        parts.append(table.replace("# ", "### ", 1))
+    """Every results file in ``results_dir``, rendered with its notes, one section each, sorted."""
+    parts = [render(_load(path), heading="###") for path in sorted(Path(results_dir).glob("*.json"))]
     return "\n".join(parts) if parts else "_No recipe results yet._\n"
+
+
+def render_md(results_dir: Path | str = RESULTS_DIR) -> list[Path]:
+    """Rewrite each ``<name>.md`` from its ``<name>.json`` (the JSON untouched); the changed ones."""
+    changed = []
+    for path in sorted(Path(results_dir).glob("*.json")):
+        md, text = path.with_suffix(".md"), render(_load(path))
+        if not md.is_file() or md.read_text() != text:
+            atomic_write_text(md, text)
+            changed.append(md)
+    return changed
 
 
 def update_readme(readme: Path | str = "README.md", results_dir: Path | str = RESULTS_DIR) -> bool:
     """Rewrite the generated results section of the README; return True when it changed."""
     path = Path(readme)
     text = path.read_text()
-    if README_BEGIN not in text or README_END not in text:
+    if _BEGIN_PREFIX not in text or README_END not in text:
         raise ValueError(f"{path} has no results section markers")
-    head, rest = text.split(README_BEGIN, 1)
+    head, rest = text.split(_BEGIN_PREFIX, 1)
     _, tail = rest.split(README_END, 1)
     new = f"{head}{README_BEGIN}\n{summary(results_dir)}{README_END}{tail}"
     if new != text:
@@ -125,7 +207,93 @@ def update_readme(readme: Path | str = "README.md", results_dir: Path | str = RE
     return new != text
 
 
-def main() -> int:
-    changed = update_readme()
+@dataclass
+class Check:
+    """The outcome of ``check_results``: one line per file, the failures, and the counts."""
+
+    lines: list[str] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+    verified: int = 0
+    legacy: int = 0
+
+    def fail(self, text: str) -> None:
+        self.failures.append(text)
+        self.lines.append(f"FAIL {text}")
+
+    def summary(self) -> str:
+        return (f"results check: {self.verified} verified, {self.legacy} without provenance "
+                f"(allowed by {LEGACY_FILE}, NOT verified), {len(self.failures)} failed")
+
+
+def legacy_names(results_dir: Path) -> list[str]:
+    """The names listed in ``results_dir/LEGACY.txt`` (one a line; ``#`` starts a comment)."""
+    path = results_dir / LEGACY_FILE
+    if not path.is_file():
+        return []
+    lines = (line.split("#", 1)[0].strip() for line in path.read_text().splitlines())
+    return [line for line in lines if line]
+
+
+def check_results(results_dir: Path | str = RESULTS_DIR, root: Path | str = ".") -> Check:
+    """Rehash the code every results file recorded (files under ``root``); see ``Check``."""
+    folder, out = Path(results_dir), Check()
+    allowed = legacy_names(folder)
+    for path in sorted(folder.glob("*.json")):
+        _check_file(path, Path(root), path.name in allowed, out)
+    for name in allowed:
+        if not (folder / name).is_file():
+            out.fail(f"{folder / LEGACY_FILE} lists {name}, but there is no {folder / name}")
+    return out
+
+
+def _check_file(path: Path, root: Path, allowed: bool, out: Check) -> None:
+    try:
+        prov = json.loads(path.read_text()).get("provenance") or {}
+    except (ValueError, AttributeError) as exc:
+        out.fail(f"{path}: not a readable results file ({exc})")
+        return
+    if "code" not in prov:
+        if not allowed:
+            out.fail(f"{path}: {NO_PROVENANCE}, and not listed in {path.parent / LEGACY_FILE}")
+            return
+        out.legacy += 1
+        out.lines.append(f"legacy {path}: {NO_PROVENANCE}")
+        return
+    if allowed:
+        out.fail(f"{path} has provenance now: remove {path.name} from {path.parent / LEGACY_FILE}")
+        return
+    try:
+        changed = code_changes(prov["code"], root)
+    except ValueError as exc:
+        out.fail(f"{path}: {exc}")
+        return
+    if changed:
+        out.fail(f"{path}: code changed since it was written: {', '.join(changed)}")
+        return
+    out.verified += 1
+    out.lines.append(f"ok {path} (code {prov['code']['sha256'][:12]})")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m goalrl.results [--check | --render-md]``, run from the repo root."""
+    p = argparse.ArgumentParser(prog="python -m goalrl.results", description=__doc__.splitlines()[0])
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--check", action="store_true",
+                      help="rehash each results file's recorded code; exit 1 naming the stale ones")
+    mode.add_argument("--render-md", action="store_true",
+                      help="rewrite results/*.md from their JSON (the JSON untouched)")
+    p.add_argument("--results", type=Path, default=RESULTS_DIR, help="folder of the results files")
+    p.add_argument("--root", type=Path, default=Path("."),
+                   help="the checkout whose files the recorded paths name")
+    args = p.parse_args(argv)
+    if args.check:
+        check = check_results(args.root / args.results, args.root)
+        print("\n".join([*check.lines, check.summary()]))
+        return 1 if check.failures else 0
+    if args.render_md:
+        rewritten = render_md(args.root / args.results)
+        print(f"{len(rewritten)} results markdown file(s) rewritten")
+        return 0
+    changed = update_readme(args.root / "README.md", args.root / args.results)
     print("README results section " + ("updated" if changed else "already current"))
     return 0

@@ -1,5 +1,10 @@
 """Seed sweeps of RL runs for the recipes: cells of (config, seed), reuse of finished runs, and
-the mean and spread over seeds."""
+the mean and spread over seeds.
+
+A finished run is reused only when its config equals the new one AND its recorded code is
+unchanged (``goalrl.core.provenance.same_code`` rehashes the files it names); a run written
+before runs recorded their code is trained again.
+"""
 
 from __future__ import annotations
 
@@ -12,10 +17,13 @@ from typing import Any
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
+from goalrl.core.provenance import note_code, same_code
+from goalrl.core.results import SR_COLUMNS
 from goalrl.experiments.cells import run_cells
 
 RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
             "cpu_time_s", "steps_per_s", "seed")  # per-run results a sweep keeps
+LAST_EPOCHS = 10  # "last-10 SR": the mean SR of a run's last test epochs
 
 
 @dataclasses.dataclass
@@ -30,6 +38,18 @@ class SeedSummary:
     final_success_rate: float
     wall_time_s: float
     runs: list[dict[str, Any]]
+    final_success_rate_std: float = 0.0
+    last_success_rate: float | None = None  # mean of the last LAST_EPOCHS test epochs
+    last_success_rate_std: float | None = None
+
+    def sr_metrics(self) -> tuple[dict[str, float | None], dict[str, float]]:
+        """The ``SR_COLUMNS`` (best epoch, final epoch, last-10 mean) and their std over seeds
+        (no spread with one seed)."""
+        means = (self.success_rate, self.final_success_rate, self.last_success_rate)
+        stds = (self.success_rate_std, self.final_success_rate_std, self.last_success_rate_std)
+        spread = {k: v for k, v in zip(SR_COLUMNS, stds, strict=True)
+                  if v is not None and len(self.runs) > 1}
+        return dict(zip(SR_COLUMNS, means, strict=True)), spread
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,7 +73,22 @@ def finished_cell(cell: RunCell) -> dict[str, Any] | None:
 
 
 def _headline(res: dict[str, Any]) -> dict[str, Any]:
-    return {k: res.get(k) for k in RUN_KEYS}
+    """The run's RUN_KEYS, its last-10 SR, its per-epoch SR / OR history and its code record
+    (``run_grid`` takes the code out: it goes into the recipe's provenance)."""
+    history = res.get("history") or []
+    last = [h["success_rate"] for h in history[-LAST_EPOCHS:]]
+    return {**{k: res.get(k) for k in RUN_KEYS},
+            "last_success_rate": statistics.fmean(last) if last else None,
+            "success_rate_history": [h["success_rate"] for h in history],
+            "overlap_ratio_history": [h.get("overlap_ratio") for h in history],
+            "code": (res.get("provenance") or {}).get("code")}
+
+
+def note_run_code(runs: Sequence[dict[str, Any] | None]) -> None:
+    """Move each headline's code record into this process's provenance (cells in workers)."""
+    for run in runs:
+        if run is not None:
+            note_code(run.pop("code", None))
 
 
 def run_dir(root: Path, label: str, seed: int) -> Path:
@@ -77,6 +112,7 @@ def run_grid(
     cells = [c for row in grid.values() for c in row]
     results = [finished_cell(c) for c in cells] if reuse_only else run_cells(
         train_cell, cells, workers=workers, executor=executor, finished=finished_cell)
+    note_run_code(results)
     out: dict[str, SeedSummary | None] = {}
     it = iter(results)
     for label, row in grid.items():
@@ -86,11 +122,14 @@ def run_grid(
 
 
 def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
-    """A finished run's results.json when its config equals ``cfg`` (so sweeps can resume)."""
+    """A finished run's results.json when its config equals ``cfg`` and the code it recorded is
+    unchanged (so sweeps can resume); None otherwise, and for a run that recorded no code."""
     path = out / "results.json"
     if not path.is_file():
         return None
     res = json.loads(path.read_text())
+    if not same_code((res.get("provenance") or {}).get("code")):
+        return None
     old, now = res.get("config") or {}, cfg.resolved().to_dict()
     # a field added since the run finished matches when the new config keeps its default
     defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
@@ -98,17 +137,27 @@ def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
     return res if old == now else None
 
 
+def summarize_run(label: str, res: dict[str, Any]) -> SeedSummary:
+    """One run's results.json as a one-seed summary (no spread)."""
+    return summarize_seeds(label, [_headline(res)])
+
+
 def summarize_seeds(label: str, runs: list[dict[str, Any]]) -> SeedSummary:
     """Aggregate per-seed result dicts (keys as in results.json)."""
     sr = [r["success_rate"] for r in runs]
     ors = [r["overlap_ratio"] for r in runs if r["overlap_ratio"] is not None]
+    last = [r["last_success_rate"] for r in runs if r.get("last_success_rate") is not None]
+    final = [r["final_success_rate"] for r in runs]
     return SeedSummary(
         label=label,
         success_rate=statistics.fmean(sr),
         success_rate_std=statistics.pstdev(sr),
         overlap_ratio=statistics.fmean(ors) if ors else None,
         overlap_ratio_std=statistics.pstdev(ors) if ors else None,
-        final_success_rate=statistics.fmean(r["final_success_rate"] for r in runs),
+        final_success_rate=statistics.fmean(final),
         wall_time_s=sum(r["wall_time_s"] for r in runs),
         runs=runs,
+        final_success_rate_std=statistics.pstdev(final),
+        last_success_rate=statistics.fmean(last) if len(last) == len(runs) else None,
+        last_success_rate_std=statistics.pstdev(last) if len(last) == len(runs) else None,
     )

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from goalrl.core.provenance import note_code, same_code
 from goalrl.experiments.cells import run_cells
 from goalrl.experiments.parser import recipe_parser
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -144,10 +145,15 @@ def train_many(
     """Train every spec as a cell (``--workers`` / ``--executor``); their test evaluations, in order.
 
     Each report is ``eval.json`` plus ``train_time_s`` and ``history``. With ``--reuse`` a run
-    folder whose config.json equals the new config is evaluated as it is instead of retrained.
+    folder whose config.json equals the new config and whose recorded code is unchanged is
+    evaluated as it is instead of retrained (a run without provenance.json is retrained). Each
+    run's code record goes into this process's provenance (the recipe's results file).
     """
     cells = [FitCell(_config(args, data, recipe, spec), args.reuse) for spec in specs]
-    return run_cells(fit_cell, cells, workers=args.workers, executor=args.executor)
+    reports = run_cells(fit_cell, cells, workers=args.workers, executor=args.executor)
+    for report in reports:
+        note_code(report.pop("code", None))
+    return reports
 
 
 def train_eval(
@@ -186,11 +192,12 @@ def _config(args: argparse.Namespace, data: Path, recipe: str, spec: Spec) -> An
 
 
 def fit_cell(cell: FitCell) -> dict[str, Any]:
-    """Train (or, reusing, evaluate) one model; its eval report with train time and history."""
+    """Train (or, reusing, evaluate) one model; its eval report with train time, history and the
+    run's code record."""
     from dataclasses import asdict
 
     from goalrl.vision.predict import evaluate_run
-    from goalrl.vision.train import fit
+    from goalrl.vision.train import PROVENANCE_NAME, fit
 
     cfg = cell.config
     run = Path(cfg.out)
@@ -201,10 +208,20 @@ def fit_cell(cell: FitCell) -> dict[str, Any]:
         report = fit(cfg)
     report["train_time_s"] = round(time.perf_counter() - start, 1)
     report["history"] = json.loads((run / "history.json").read_text())
+    report["code"] = _recorded_code(run / PROVENANCE_NAME)
     return report
 
 
+def _recorded_code(path: Path) -> Any:
+    return json.loads(path.read_text()).get("code") if path.is_file() else None
+
+
 def _same(run: Path, config: dict[str, Any]) -> bool:
+    """The run has ``config`` (up to how it was shown / where it ran) and unchanged code."""
+    from goalrl.vision.train import PROVENANCE_NAME
+
+    if not same_code(_recorded_code(run / PROVENANCE_NAME)):
+        return False
     old = json.loads((run / "config.json").read_text())
     ignore = {"progress", "device"}  # how a run was shown and where it ran, not what it trained
     return {k: v for k, v in old.items() if k not in ignore} == {

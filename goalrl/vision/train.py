@@ -28,6 +28,7 @@ from goalrl import __version__
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import CurveStyle, Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.core.threads import set_threads
 from goalrl.vision.config import TrainConfig
 from goalrl.vision.data import TensorSplit, load_split
@@ -41,6 +42,7 @@ from goalrl.vision.predict import (
     predict_proba,
 )
 
+PROVENANCE_NAME = "provenance.json"
 # load_model / predict_images live in goalrl.vision.predict; re-exported for callers of this module.
 __all__ = [
     "TrainConfig", "augment", "fit", "load_model", "predict_images", "save_run", "train_epoch",
@@ -146,7 +148,8 @@ def fit(cfg: TrainConfig) -> dict[str, Any]:
 def save_run(
     run: Path, model: GAPClassifier, cfg: TrainConfig, history: list[dict[str, float]], n_train: int
 ) -> None:
-    """Write model.pt, config.json, history.json and learning_curve.png into ``run`` atomically."""
+    """Write model.pt, config.json, history.json, provenance.json (git state and the code that
+    ran: run reuse checks it) and learning_curve.png into ``run`` atomically."""
     ckpt = {
         "state_dict": model.state_dict(),
         "config": asdict(cfg),
@@ -162,6 +165,7 @@ def save_run(
     atomic_write_bytes(run / CHECKPOINT_NAME, buf.getvalue())
     atomic_write_text(run / "config.json", json.dumps(asdict(cfg), indent=2, sort_keys=True))
     atomic_write_text(run / "history.json", json.dumps(history, indent=2))
+    atomic_write_text(run / PROVENANCE_NAME, json.dumps(provenance(cells=False), indent=2, sort_keys=True))
     plot_learning_curve(
         history, run / "learning_curve.png", title=f"{cfg.model} on {cfg.data}", x="epoch",
         xlabel="epoch", style=CurveStyle(width=4.5, title_size=9, savefig={"bbox_inches": "tight"}),
