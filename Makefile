@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.goalrl-installed
 
-.PHONY: demo test lint typecheck pytest results-check install browser clean
+.PHONY: demo test lint typecheck pytest installed results-check install browser clean
 
 install: $(STAMP)
 
@@ -27,11 +27,17 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy goalrl
 
-# The study's browser test drives Debian's Chromium through Playwright (never `playwright install`).
+# The study's browser test drives Debian's Chromium through Playwright (never `playwright install`);
+# it fails without /usr/bin/chromium, so a failed install stops here with what to do.
 browser:
-	@command -v chromium >/dev/null 2>&1 || { \
+	@test -x /usr/bin/chromium || { \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
-	  || echo "make: could not install chromium; the browser test will skip"; }
+	  || { echo "make: could not install chromium (needs root and Debian's apt): run" \
+	            "'apt-get install chromium' as root, then make test again" >&2; exit 1; }; }
+
+# The built wheel, installed outside the checkout, runs the quickstart and serves the study.
+installed: $(STAMP)
+	bash tests/check_installed_wheel.sh
 
 pytest: $(STAMP) browser
 	$(BIN)/python -m pytest -q
@@ -40,7 +46,7 @@ pytest: $(STAMP) browser
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
 
-test: lint typecheck results-check pytest
+test: lint typecheck results-check pytest installed
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -1,6 +1,7 @@
 """Rating study end to end: `goalrl study serve` on 127.0.0.1, headless Chromium via Playwright.
 
-Skips only where Debian's Chromium (/usr/bin/chromium) is absent; `make test` installs it.
+Never skips: without Debian's Chromium (/usr/bin/chromium) every test here fails saying how to
+install it (`make browser`, which `make test` runs).
 """
 
 from __future__ import annotations
@@ -24,8 +25,14 @@ CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
-                                reason="needs Debian chromium at /usr/bin/chromium (make browser)")
+MISSING = (f"Chromium is missing ({CHROMIUM}): install it with `make browser` (as root: apt-get "
+           "install chromium); `make test` does that first")
+
+
+@pytest.fixture(autouse=True)
+def _chromium() -> None:
+    if not CHROMIUM.exists():
+        pytest.fail(MISSING, pytrace=False)
 
 
 def free_port() -> int:
