@@ -104,3 +104,49 @@ def test_bad_arguments_raise_clear_errors() -> None:
         make_target_updater(loss, mode="warm")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\], got 1.5"):
         GDQNLoss(make_qvalue_actor(SHAPE, N_ACTIONS), gamma=1.5)
+
+
+def test_vanilla_dqn_target_by_default() -> None:
+    from goalrl.agents.config import TrainConfig
+    from goalrl.agents.trainer import Learner
+
+    actor = make_qvalue_actor(SHAPE, N_ACTIONS)
+    assert TrainConfig().double_dqn is False  # the paper: max_a' Q(s', g, a'; theta^-)
+    assert Learner(actor, TrainConfig()).loss.double_dqn is False
+    assert Learner(actor, TrainConfig(double_dqn=True)).loss.double_dqn is True
+
+
+def her_batch() -> TensorDict:
+    """Four hand-made transitions on 1 x 3 grids: a move, a release whose next state holds a
+    spawned block, a collision (the block stays) and a collapse (the falling block leaves)."""
+    g = lambda *rows: torch.tensor(rows, dtype=torch.uint8).reshape(-1, 1, 3)  # noqa: E731
+    achieved = g([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0])
+    next_achieved = g([0, 1, 0], [1, 1, 1], [0, 0, 1], [0, 1, 0])
+    outcome = g([0, 1, 0], [0, 1, 1], [0, 0, 1], [0, 1, 0])  # the release without the spawned block
+    flag = lambda *v: torch.tensor(v).reshape(-1, 1)  # noqa: E731
+    nxt = {"achieved_goal": next_achieved, "outcome": outcome, "desired_goal": g(*[[0, 1, 1]] * 4),
+           "collision": flag(False, False, True, False), "collapse": flag(False, False, False, True),
+           "terminated": flag(False, False, True, True), "done": flag(False, False, True, True),
+           "is_success": flag(False, False, False, False), "reward": torch.zeros(4, 1)}
+    return TensorDict(achieved_goal=achieved, desired_goal=g(*[[0, 1, 1]] * 4), next=nxt, batch_size=[4])
+
+
+def test_her_reward_fn_relabels_reward_and_terminated() -> None:
+    from goalrl.agents.her import make_her_reward_fn
+
+    td = her_batch()
+    td.set("desired_goal", td["next", "outcome"].clone())  # relabel: the goal is each outcome
+    assert make_her_reward_fn("sparse")(td).tolist() == [[1.0], [0.0], [0.0], [0.0]]
+    assert td["next", "terminated"].squeeze(1).tolist() == [True, False, True, True]
+    assert td["next", "is_success"].squeeze(1).tolist() == [True, False, False, False]
+    td = her_batch()  # the goal [0, 1, 1]: overlap shaping scores the outcome, failures score 0
+    assert make_her_reward_fn("overlap")(td).tolist() == [[1.0], [1.0], [0.0], [0.0]]
+    assert td["next", "terminated"].squeeze(1).tolist() == [False, False, True, True]
+    # distance: D = [1, 0, 0]; the spawn (cell 0 of the release's next state) and the collapse
+    # (the falling block at cell 0 leaves) would pay -1 and +1 without the outcome and the flags
+    assert make_her_reward_fn("distance")(her_batch()).tolist() == [[1.0], [0.0], [0.0], [0.0]]
+    td = her_batch()
+    td.set("desired_goal", td["next", "achieved_goal"].clone())  # the goal is the next state
+    assert make_her_reward_fn("sparse")(td).tolist() == [[1.0], [1.0], [0.0], [0.0]]  # failures reach none
+    assert td["next", "terminated"].squeeze(1).tolist() == [True, True, True, True]
+    assert td["next", "is_success"].squeeze(1).tolist() == [True, True, False, False]

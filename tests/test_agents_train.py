@@ -15,8 +15,8 @@ from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
 from goalrl.agents.trainer import METRICS_DIR, train
 from goalrl.cli import main
-from goalrl.core.recording import summarize_recording
 from goalrl.core.provenance import provenance
+from goalrl.core.recording import summarize_recording
 from goalrl.experiments.runs import cached_result
 
 TINY = ["--env", "navigation", "--steps", "600", "--epochs", "3", "--n-envs", "4", "--no-progress"]
@@ -162,3 +162,86 @@ def test_her_needs_a_grid_reward() -> None:
     with pytest.raises(ValueError, match="reward 'placement' scores block releases"):
         cfg.validate()
     TrainConfig(env="stacking", blocks=2, reward="placement").validate()  # without HER it is fine
+
+
+def _episodes(done: list[list[int]], success: list[list[int]], **extra: list[list[int]]) -> TensorDict:
+    """A hand-made rollout [N, T] with the next/ entries ``episode_metrics`` reads."""
+    b = lambda v: torch.tensor(v, dtype=torch.bool).unsqueeze(-1)  # noqa: E731
+    nxt = {"done": b(done), "is_success": b(success)}
+    nxt.update({k: torch.tensor(v).unsqueeze(-1) for k, v in extra.items()})
+    return TensorDict(next=TensorDict(nxt, batch_size=[len(done), len(done[0])]),
+                      batch_size=[len(done), len(done[0])])
+
+
+def test_episode_metrics_count_finished_episodes_only() -> None:
+    from goalrl.agents.epochs import episode_metrics
+
+    # env 0: a success, a failure, then an episode still running; env 1: never finishes
+    m = episode_metrics(_episodes([[0, 1, 0, 1, 0], [0, 0, 0, 0, 0]], [[0, 1, 0, 0, 0], [0, 0, 0, 0, 0]]))
+    assert (m.success_rate, m.episodes, m.successes, m.unfinished, m.overlap_ratio) == (0.5, 2, 1, 2, None)
+    none = episode_metrics(_episodes([[0, 0]], [[0, 0]]))
+    assert (none.success_rate, none.episodes, none.unfinished) == (0.0, 0, 1)
+
+
+def test_episode_metrics_shortest_path_rule_and_overlap() -> None:
+    from goalrl.agents.epochs import episode_metrics
+
+    # navigation: both reach the goal, only the first in the shortest number of steps
+    nav = _episodes([[0, 1, 0, 0, 1]], [[0, 1, 0, 0, 1]], episode_steps=[[1, 2, 1, 2, 3]],
+                    shortest_path=[[2, 2, 2, 2, 2]])
+    assert (episode_metrics(nav).success_rate, episode_metrics(nav).episodes) == (0.5, 2)
+    # stacking: OR is the mean end-scene overlap of the finished episodes (not of every step)
+    ratios = torch.tensor([[0.2, 1.0, 0.4, 0.5]]).unsqueeze(-1)
+    stack = _episodes([[0, 1, 0, 1]], [[0, 1, 0, 0]])
+    stack.set(("next", "overlap_ratio"), ratios)
+    m = episode_metrics(stack)
+    assert m.success_rate == 0.5 and m.overlap_ratio == pytest.approx(0.75) and m.unfinished == 0
+
+
+def test_test_epoch_ends_when_episodes_never_do() -> None:
+    from goalrl.agents.epochs import run_test_epoch
+    from goalrl.agents.networks import make_qvalue_actor
+    from goalrl.envs import GridNavigationEnv
+
+    env = GridNavigationEnv(size=5, batch_size=[4], seed=0)  # no time limit: ends only at the goal
+    actor = make_qvalue_actor((5, 5), 4)
+    with torch.no_grad():  # always "left": stuck at the left wall unless the goal lies on the way
+        for p in actor.parameters():
+            p.zero_()
+        list(actor.parameters())[-1][0] = 1.0
+    m, rollout = run_test_epoch(env, actor, test_steps=400)
+    assert rollout.shape == (4, 100) and (rollout["action"] == 0).all()
+    assert m.unfinished == 4  # every env ends the epoch stuck, unfinished and not counted
+    assert m.success_rate == (1.0 if m.episodes else 0.0)  # the finished ones went straight left
+
+
+def test_stacking_judged_by_pybullet(tmp_path: Path) -> None:
+    cfg = TrainConfig(env="stacking", blocks=2, judge="pybullet", steps=400, epochs=2, n_envs=8,
+                      frames_per_batch=32, test_steps=60, device="cpu", logger="none")
+    res = train(cfg, tmp_path, progress=False)
+    judged = res["final_judged"]
+    assert set(judged) == {"pybullet", "grid"} and res["config"]["judge"] == "pybullet"
+    assert all(j["episodes"] >= 1 and 0.0 <= j["success_rate"] <= 1.0 for j in judged.values())
+    with pytest.raises(ValueError, match="--judge picks the stability backend of the test epochs; navigation has none"):
+        TrainConfig(judge="grid").validate()
+    assert "final_judged" not in train(dataclasses.replace(cfg, judge=None), tmp_path / "grid", progress=False)
+
+
+def test_cli_aliases_double_and_max_steps(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert main(["rl", "train", *TINY, "--double", "--max-steps", "7", "--out", str(out)]) == 0
+    config = json.loads((out / "results.json").read_text())["config"]
+    assert config["double_dqn"] is True and config["max_episode_steps"] == 7
+    assert main(["rl", "train", *TINY, "--out", str(tmp_path / "plain")]) == 0
+    plain = json.loads((tmp_path / "plain" / "results.json").read_text())["config"]
+    assert plain["double_dqn"] is False and plain["max_episode_steps"] is None and plain["pool"] == "v1"
+
+
+def test_legacy_configs_mean_what_they_meant() -> None:
+    from goalrl.agents.config import from_dict
+
+    old = TrainConfig(env="navigation", size=7).to_dict()
+    del old["pool"], old["judge"]  # written before issue 17
+    cfg = from_dict(old)
+    assert (cfg.pool, cfg.max_episode_steps) == ("v0", 28)  # the v0 pools, 4 x size steps
+    assert from_dict(TrainConfig(env="navigation").to_dict()).max_episode_steps is None

@@ -11,10 +11,10 @@ import goalrl.envs.gym  # noqa: F401
 from goalrl.backends import make_backend
 from goalrl.envs import TargetStackingEnv
 from goalrl.envs.blocks import scene_of
-from goalrl.envs.targets import DEFAULT_GRID_SIZE, TARGET_POOLS
+from goalrl.envs.targets import DEFAULT_GRID_SIZE, POOLS
 
 PHYSICS = ["pymunk", "pybullet"]
-PAPER_POOLS = [t for n in (2, 3, 4) for t in TARGET_POOLS[n]]
+PAPER_POOLS = list({t: None for v in sorted(POOLS) for n in (2, 3, 4) for t in POOLS[v][n]})  # v0, v1
 
 
 @pytest.mark.parametrize("backend", PHYSICS)
@@ -47,7 +47,7 @@ def test_expert_builds_two_block_targets_in_physics(backend: str) -> None:
 
 @pytest.mark.parametrize("backend", PHYSICS)
 def test_off_centre_slab_collapses_in_physics(backend: str) -> None:
-    post = TARGET_POOLS[2][3].placements(DEFAULT_GRID_SIZE)[0]  # slab-on-post: the post
+    post = POOLS["v0"][2][3].placements(DEFAULT_GRID_SIZE)[0]  # slab-on-post: the post
     orient, row, col = post
     hanging = (0, row - 1, col)  # slab resting on the post by its left end
     scene = scene_of([post, hanging], DEFAULT_GRID_SIZE)
@@ -56,7 +56,7 @@ def test_off_centre_slab_collapses_in_physics(backend: str) -> None:
 
 
 def test_gym_id_takes_the_backend() -> None:
-    env = gym.make("goalrl/TargetStacking-v0", backend="pymunk")
+    env = gym.make("goalrl/TargetStacking-v1", backend="pymunk")
     env.reset(seed=0)
     for _ in range(12):
         _, _, term, trunc, info = env.step(2)

@@ -76,8 +76,16 @@ def test_time_limit_truncates() -> None:
     assert flags[-1]["episode_steps"].item() == 3
 
 
-def test_default_time_limit() -> None:
-    assert GridNavigationEnv(size=7).max_steps == 28
+def test_no_time_limit_by_default() -> None:
+    env = GridNavigationEnv(size=7, batch_size=[1], seed=0)  # the paper: ends only at the goal
+    assert env.max_steps is None
+    env.reset()
+    env.pos[:] = torch.tensor([0, 0])
+    env.goal[:] = torch.tensor([6, 6])
+    flags = [_step(env, [LEFT]) for _ in range(500)]  # into the wall, forever
+    assert not any(bool(f["done"]) for f in flags) and flags[-1]["episode_steps"].item() == 500
+    with pytest.raises(ValueError, match=r"max_steps must be >= 1 or None \(no time limit\), got 0"):
+        GridNavigationEnv(max_steps=0)
 
 
 def test_same_seed_same_rollout() -> None:

@@ -41,9 +41,10 @@ def _episode(env: gym.Env, seed: int) -> list[tuple]:
     raise AssertionError("episode did not end")
 
 
+@pytest.mark.parametrize("version", ["v0", "v1"])
 @pytest.mark.parametrize("reward", ["sparse", "overlap", "distance"])
-def test_vectorized_compute_reward_matches_step(reward: str) -> None:
-    env = gym.make("goalrl/TargetStacking-v0", n_blocks=2, reward=reward).unwrapped
+def test_vectorized_compute_reward_matches_step(reward: str, version: str) -> None:
+    env = gym.make(f"goalrl/TargetStacking-{version}", n_blocks=2, reward=reward).unwrapped
     steps = [s for seed in range(4) for s in _episode(env, seed)]
     achieved = np.stack([s[1]["achieved_goal"] for s in steps])
     desired = np.stack([s[1]["desired_goal"] for s in steps])
@@ -54,15 +55,36 @@ def test_vectorized_compute_reward_matches_step(reward: str) -> None:
     assert env.compute_reward(achieved[-1], desired[-1], infos[-1]) == steps[-1][2]
 
 
+def test_versions_pick_pools_and_time_limits() -> None:
+    assert gym.make("goalrl/TargetStacking-v1").unwrapped.core.pool_version == "v1"
+    assert gym.make("goalrl/TargetStacking-v0").unwrapped.core.pool_version == "v0"
+    assert gym.make("goalrl/GridNavigation-v1", size=7).unwrapped.core.max_steps is None  # the paper
+    assert gym.make("goalrl/GridNavigation-v0", size=7).unwrapped.core.max_steps == 28
+    assert gym.make("goalrl/GridNavigation-v0", size=7, max_steps=5).unwrapped.core.max_steps == 5
+
+
+def test_a_failed_step_reaches_no_relabelled_goal() -> None:
+    env = gym.make("goalrl/TargetStacking-v1", n_blocks=2).unwrapped
+    env.reset(seed=0)
+    while True:  # walk left into the wall: a collision, the block stays where it was
+        obs, reward, term, _, info = env.step(0)
+        if term:
+            break
+    assert info["collision"] and reward == 0.0
+    goal = obs["achieved_goal"]  # HER's 'future' goal of the last step is its own outcome
+    assert env.compute_reward(goal, goal, info) == 0.0
+    assert env.compute_reward(goal, goal, {**info, "collision": False}) == 1.0
+
+
 def test_shaped_compute_reward_without_infos_is_a_clear_error() -> None:
-    env = gym.make("goalrl/TargetStacking-v0", reward="overlap").unwrapped
+    env = gym.make("goalrl/TargetStacking-v1", reward="overlap").unwrapped
     obs, _ = env.reset(seed=0)
     with pytest.raises(ValueError, match=r"shaped rewards need info\['previous_achieved_goal'\]"):
         env.compute_reward(obs["achieved_goal"][None], obs["desired_goal"][None], [{}])
 
 
 def test_success_info_and_seeded_determinism() -> None:
-    env = gym.make("goalrl/GridNavigation-v0", size=5).unwrapped
+    env = gym.make("goalrl/GridNavigation-v1", size=5).unwrapped
     a, b = _episode(env, 3), _episode(env, 3)
     assert len(a) == len(b) and all(np.array_equal(x[1]["observation"], y[1]["observation"]) for x, y in zip(a, b, strict=True))
     last = a[-1]
@@ -71,7 +93,7 @@ def test_success_info_and_seeded_determinism() -> None:
 
 
 def test_kwargs_reach_the_core_and_time_limit_truncates() -> None:
-    env = gym.make("goalrl/GridNavigation-v0", size=7, max_steps=3)
+    env = gym.make("goalrl/GridNavigation-v1", size=7, max_steps=3)
     obs, _ = env.reset(seed=0)
     assert obs["observation"].shape == (7, 7)
     flags = [env.step(0)[2:4] for _ in range(3)]
@@ -80,7 +102,7 @@ def test_kwargs_reach_the_core_and_time_limit_truncates() -> None:
 
 
 def test_invalid_action_and_render() -> None:
-    env = gym.make("goalrl/TargetStacking-v0", render_mode="rgb_array").unwrapped
+    env = gym.make("goalrl/TargetStacking-v1", render_mode="rgb_array").unwrapped
     env.reset(seed=0)
     with pytest.raises(ValueError, match="invalid action 3; choose one of 0=left, 1=right, 2=down"):
         env.step(3)
@@ -91,7 +113,7 @@ def test_torchrl_gymenv_wraps_the_adapter() -> None:
     from torchrl.envs import GymEnv
     from torchrl.envs.utils import check_env_specs
 
-    env = GymEnv("goalrl/TargetStacking-v0", n_blocks=2)
+    env = GymEnv("goalrl/TargetStacking-v1", n_blocks=2)
     check_env_specs(env)
     assert set(env.observation_spec.keys()) == {"observation", "achieved_goal", "desired_goal"}
     assert goal_gym.ENV_IDS == ENV_IDS

@@ -81,3 +81,28 @@ def test_leading_dims_and_errors() -> None:
         compute_reward("or", a, b, g)
     with pytest.raises(ValueError, match=r"grids must have shape \[..., H, W\], got \[6\]"):
         overlap_ratio(GOAL[0], GOAL[0])
+
+
+SPAWNED = _grid((0, 0), (0, 1))  # a block spawned far from the goal, in the next state only
+
+
+@pytest.mark.parametrize("name", ["overlap", "distance"])
+def test_shaping_compares_with_the_outcome_not_the_spawn(name: str) -> None:
+    nxt = NEAR | SPAWNED  # the next state: the action's outcome NEAR plus a freshly spawned block
+    with_spawn = _r(name, FAR, nxt)
+    outcome = compute_reward(name, FAR[None], nxt[None], GOAL[None], outcome=NEAR[None]).tolist()
+    assert outcome == _r(name, FAR, NEAR)  # the spawn does not count
+    assert name == "overlap" or with_spawn == [-1.0]  # without the outcome DT would pay -1
+
+
+@pytest.mark.parametrize("name", ["sparse", "overlap", "distance"])
+def test_failed_steps_score_zero(name: str) -> None:
+    placed = _grid((3, 1))
+    collapse = (placed | FAR, placed)  # the falling block leaves the state
+    a, b = torch.stack([collapse[0], FAR]), torch.stack([collapse[1], GOAL])  # and a "success"
+    g = torch.stack([GOAL, GOAL])
+    free = compute_reward(name, a, b, g).tolist()
+    assert free[1] >= 1.0 and (name != "distance" or free[0] == 1.0)  # DT pays a collapse +1 ...
+    failed = torch.tensor([True, True])
+    assert compute_reward(name, a, b, g, failed=failed).tolist() == [0.0, 0.0]  # ... unless failed
+    assert compute_reward(name, a, b, g, failed=torch.tensor([False, True])).tolist() == [free[0], 0.0]

@@ -1,4 +1,5 @@
-"""TargetStackingEnv (grid backend): specs, rules, scripted builds, determinism, errors."""
+"""TargetStackingEnv (grid backend): specs, rules, rewards per event, scripted builds, determinism,
+errors. Tests that name targets use the v0 pool (``pool="v0"``), whose targets are centred."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from torchrl.envs.utils import check_env_specs
 
 from goalrl.envs import TargetStackingEnv
 from goalrl.envs.rewards import compute_reward, overlap_ratio
-from goalrl.envs.targets import TARGET_POOLS
+from goalrl.envs.targets import POOLS
 
 LEFT, RIGHT, DOWN = 0, 1, 2
 
@@ -41,10 +42,10 @@ def test_check_env_specs(n: int) -> None:
     check_env_specs(TargetStackingEnv(n_blocks=2, batch_size=[n], seed=0))
 
 
-@pytest.mark.parametrize("n_blocks", sorted(TARGET_POOLS))
-def test_scripted_planner_builds_every_pool_target(n_blocks: int) -> None:
-    pool = TARGET_POOLS[n_blocks]
-    env = TargetStackingEnv(n_blocks=n_blocks, batch_size=[8 * len(pool)], seed=n_blocks)
+@pytest.mark.parametrize(("version", "n_blocks"), [(v, n) for v in sorted(POOLS) for n in sorted(POOLS[v])])
+def test_scripted_planner_builds_every_pool_target(version: str, n_blocks: int) -> None:
+    pool = POOLS[version][n_blocks]
+    env = TargetStackingEnv(n_blocks=n_blocks, batch_size=[8 * len(pool)], seed=n_blocks, pool=version)
     env.reset()
     targets = env.target.clone()
     done = torch.zeros(env.n_envs, dtype=torch.bool)
@@ -60,7 +61,7 @@ def test_scripted_planner_builds_every_pool_target(n_blocks: int) -> None:
 
 
 def test_spawn_at_top_with_target_orientation() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[32], seed=0, targets=["slab-on-post"])
+    env = TargetStackingEnv(n_blocks=2, batch_size=[32], seed=0, targets=["slab-on-post"], pool="v0")
     td = env.reset()
     assert (env.row == 0).all() and (env.orient == 1).all()  # the post comes first, standing
     assert td["observation"][:, :5].sum(dim=(1, 2)).eq(5).all()
@@ -80,7 +81,7 @@ def test_leaving_the_scene_is_a_collision() -> None:
 
 
 def test_moving_into_a_block_is_a_collision() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"])
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"], pool="v0")
     env.reset()
     post_col = int(env.pool_placements[0, 0, 2])
     _slide_to(env, post_col)
@@ -93,7 +94,7 @@ def test_moving_into_a_block_is_a_collision() -> None:
 
 
 def test_unbalanced_slab_collapses() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"])
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["slab-on-post"], pool="v0")
     env.reset()
     post_col = int(env.pool_placements[0, 0, 2])
     _slide_to(env, post_col)
@@ -105,7 +106,7 @@ def test_unbalanced_slab_collapses() -> None:
 
 
 def test_wrong_stable_structure_ends_unsuccessful() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["two-slabs"])
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], seed=0, targets=["two-slabs"], pool="v0")
     env.reset()
     _slide_to(env, 0)
     _drop(env)
@@ -117,7 +118,7 @@ def test_wrong_stable_structure_ends_unsuccessful() -> None:
 
 
 def test_time_limit_truncates() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[1], max_steps=3, seed=0)
+    env = TargetStackingEnv(n_blocks=2, batch_size=[1], max_steps=3, seed=0, pool="v0")
     env.reset()
     _slide_to(env, 3)
     env.steps.zero_()
@@ -131,8 +132,15 @@ def test_env_rewards_match_compute_reward(reward: str) -> None:
     env = TargetStackingEnv(n_blocks=3, reward=reward, batch_size=[64], seed=3)
     torch.manual_seed(0)
     r = env.rollout(60, break_when_any_done=False)
-    expected = compute_reward(reward, r["achieved_goal"], r["next", "achieved_goal"], r["desired_goal"])
-    assert torch.equal(r["next", "reward"].squeeze(-1), expected)
+    nxt = r["next"]
+    failed = (nxt["collision"] | nxt["collapse"]).squeeze(-1)
+    expected = compute_reward(reward, r["achieved_goal"], nxt["achieved_goal"], r["desired_goal"],
+                              outcome=nxt["outcome"], failed=failed)
+    assert torch.equal(nxt["reward"].squeeze(-1), expected)
+    assert failed.any() and (nxt["blocks_placed"] > r["blocks_placed"]).any()  # events happened
+    spawned = (nxt["blocks_placed"] > r["blocks_placed"]).squeeze(-1) & ~nxt["done"].squeeze(-1)
+    assert not torch.equal(nxt["outcome"][spawned], nxt["achieved_goal"][spawned])  # no spawn in it
+    assert torch.equal(nxt["outcome"][~spawned], nxt["achieved_goal"][~spawned])
     ratio = overlap_ratio(r["next", "achieved_goal"], r["next", "desired_goal"])
     assert torch.allclose(r["next", "overlap_ratio"].squeeze(-1), ratio)
     assert torch.equal(r["next", "is_success"].squeeze(-1), expected_success(r))
@@ -146,7 +154,7 @@ def expected_success(r: TensorDictBase) -> torch.Tensor:
 def test_same_seed_same_rollout() -> None:
     rollouts = []
     for seed in (5, 5, 6):
-        env = TargetStackingEnv(n_blocks=3, batch_size=[16], seed=seed)
+        env = TargetStackingEnv(n_blocks=3, batch_size=[16], seed=seed, pool="v0")
         torch.manual_seed(0)
         rollouts.append(env.rollout(50, break_when_any_done=False))
     assert (rollouts[0] == rollouts[1]).all()
@@ -177,8 +185,8 @@ def test_maybe_reset_matches_torchrl_merge() -> None:
 
 
 def test_cache_hits_and_cache_off() -> None:
-    on = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0)
-    off = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0, cache=False)
+    on = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0, pool="v0")
+    off = TargetStackingEnv(n_blocks=2, batch_size=[64], seed=0, cache=False, pool="v0")
     for env in (on, off):
         td = env.reset()
         for _ in range(30):
@@ -190,7 +198,7 @@ def test_cache_hits_and_cache_off() -> None:
 
 
 def test_goal_image() -> None:
-    env = TargetStackingEnv(n_blocks=2, batch_size=[2], seed=0, targets=["two-slabs"])
+    env = TargetStackingEnv(n_blocks=2, batch_size=[2], seed=0, targets=["two-slabs"], pool="v0")
     env.reset()
     img = env.goal_image(1, cell_px=10)
     h, w = env.grid_size
@@ -210,10 +218,14 @@ def test_errors() -> None:
         TargetStackingEnv(backend="bullet")
     with pytest.raises(ValueError, match="no target pool for n_blocks=7; choose one of 2, 3, 4, 5, 6"):
         TargetStackingEnv(n_blocks=7)
-    with pytest.raises(ValueError, match="unknown target 'arch'; choose from tower-2, step-2"):
+    with pytest.raises(ValueError, match="unknown target 'arch'; choose from tower-2-left, tower-2-right"):
         TargetStackingEnv(targets=["arch"])
+    with pytest.raises(ValueError, match="unknown target pool 'v9'; choose one of v0, v1"):
+        TargetStackingEnv(pool="v9")
     with pytest.raises(ValueError, match="target 'post-on-slab' needs a grid of at least 7x5, got 6x12"):
-        TargetStackingEnv(grid_size=(6, 12))
+        TargetStackingEnv(grid_size=(6, 12), pool="v0")
+    with pytest.raises(ValueError, match="target 'tower-2-right' needs a grid of at least 3x12, got 8x11"):
+        TargetStackingEnv(grid_size=(8, 11))
 
 
 def test_collector_auto_resets_stacking() -> None:
@@ -242,7 +254,8 @@ def _drop_rewards(env: TargetStackingEnv) -> list[float]:
 
 def test_placement_reward_scores_each_release() -> None:
     # two-slabs: slab 1 at columns 1-5, slab 2 at 6-10 of a 12-column grid
-    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["two-slabs"])
+    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["two-slabs"],
+                            pool="v0")
     env.reset()
     _slide_to(env, 2)  # one column off, yet every cell is a target cell (slab 2's first)
     assert _drop_rewards(env) == [0.0] * 6 + [1.0]
@@ -256,7 +269,8 @@ def test_placement_reward_scores_each_release() -> None:
 
 
 def test_placement_reward_is_zero_for_a_collapse() -> None:
-    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["slab-on-post"])
+    env = TargetStackingEnv(n_blocks=2, reward="placement", batch_size=[1], seed=0, targets=["slab-on-post"],
+                            pool="v0")
     env.reset()
     post_col = int(env.pool_placements[0, 0, 2])
     _slide_to(env, post_col)
@@ -270,3 +284,52 @@ def test_placement_reward_has_no_grid_form() -> None:
     g = torch.zeros(1, 4, 4, dtype=torch.uint8)
     with pytest.raises(ValueError, match="reward 'placement' scores block releases, which grids alone do not show"):
         compute_reward("placement", g, g, g)
+
+
+# Reward of each event under every reward (docs/envs.md, "Rewards per event"). Two-slabs (v0):
+# slabs at columns 1-5 and 6-10 of row 7, every target cell on the ground row.
+EVENT_REWARDS = {  # event -> (sparse, overlap, distance, placement)
+    "move closer": (0, 0, 1, 0),  # in the air, one column towards the target
+    "move away": (0, 0, -1, 0),
+    "release": (0, 1, 1, 1),  # first slab comes to rest in place; the next block spawns, unscored
+    "move after spawn": (0, 0, 1, 0),  # the spawned block's first move down: only the move counts
+    "success": (1, 2, 2, 2),  # last slab in place: the target is reproduced
+    "collision": (0, 0, 0, 0),  # out of the scene at the left edge
+    "collapse": (0, 0, 0, 0),  # slab hanging off a post falls (the fallen block leaves the state)
+}
+REWARD_NAMES = ("sparse", "overlap", "distance", "placement")
+
+
+def _event_rewards(reward: str) -> dict[str, float]:
+    env = TargetStackingEnv(n_blocks=2, reward=reward, batch_size=[1], seed=0, targets=["two-slabs"],
+                            pool="v0")
+    env.reset()
+    got = {}
+    _slide_to(env, 11 - 4)
+    got["move closer"] = _step(env, LEFT)["reward"].item()  # columns 7-11 -> 6-10 (all over the target)
+    got["move away"] = _step(env, RIGHT)["reward"].item()  # and back
+    _slide_to(env, 1)
+    got["release"] = _drop_rewards(env)[-1]
+    got["move after spawn"] = _step(env, DOWN)["reward"].item()
+    _slide_to(env, 6)
+    got["success"] = _drop_rewards(env)[-1]
+    env.reset()
+    _slide_to(env, 0)
+    got["collision"] = _step(env, LEFT)["reward"].item()
+    post = TargetStackingEnv(n_blocks=2, reward=reward, batch_size=[1], seed=0, targets=["slab-on-post"],
+                             pool="v0")
+    post.reset()
+    post_col = int(post.pool_placements[0, 0, 2])
+    _slide_to(post, post_col)
+    _drop(post)
+    _slide_to(post, post_col)
+    nxt = _drop(post)
+    assert nxt["collapse"].item()
+    got["collapse"] = nxt["reward"].item()
+    return got
+
+
+@pytest.mark.parametrize("reward", REWARD_NAMES)
+def test_reward_of_every_event(reward: str) -> None:
+    i = REWARD_NAMES.index(reward)
+    assert _event_rewards(reward) == {event: float(r[i]) for event, r in EVENT_REWARDS.items()}

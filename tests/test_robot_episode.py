@@ -25,7 +25,7 @@ from goalrl.robot.recording import read_robot_recording
 from goalrl.robot.sim import RIGHT_ARM
 
 RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "baxter_target_stacking.py"
-SEED = 3  # tower-2, first block spawned one column left of the target
+SEED = 3  # v0 pool: tower-2, first block spawned one column left of the target
 
 
 def expert(env: TargetStackingEnv):
@@ -39,7 +39,7 @@ def always_down(td):
 
 @pytest.fixture(scope="module")
 def episode() -> RobotEpisode:
-    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED, pool="v0")
     return run_robot_episode(expert(env), env, frame_every=8)
 
 
@@ -51,7 +51,7 @@ def test_expert_episode_is_built_by_baxter_and_stands(episode):
 
 
 def test_plans_end_on_the_target_cells(episode):
-    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED, pool="v0")
     target = env.pool[[t.name for t in env.pool].index("tower-2")]
     h = env.grid_size[0]
     rest = [(col, h - row - 1) for _, row, col in target.placements(env.grid_size)]
@@ -60,7 +60,7 @@ def test_plans_end_on_the_target_cells(episode):
 
 
 def test_rollout_is_deterministic_for_a_seed(episode):
-    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED, pool="v0")
     again = rollout_policy(expert(env), env)
     assert again.actions == episode.rollout.actions
     assert plans_of(again) == episode.plans
@@ -76,7 +76,7 @@ def test_recording_holds_the_robot_joints(episode, tmp_path):
 
 
 def test_collapsing_block_is_kept_for_the_robot():
-    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED, pool="v0")
     ro = rollout_policy(always_down, env)
     assert ro.outcome == "collapse" and not ro.success
     assert [p.path[-1] for p in plans_of(ro)] == [(2, 0), (6, 1)]  # 4 of 5 cells overhang
@@ -118,7 +118,7 @@ def test_expert_episode_has_no_disturbance(episode):
 
 
 def test_collapse_in_the_env_falls_on_baxter_too():
-    env = TargetStackingEnv(2, batch_size=[1], seed=SEED)
+    env = TargetStackingEnv(2, batch_size=[1], seed=SEED, pool="v0")
     ep = run_robot_episode(always_down, env, check_seconds=0.5)
     assert ep.rollout.outcome == "collapse" and not ep.standing and not ep.success
     d = first_disturbance(ep)

@@ -54,7 +54,13 @@ class TrainConfig:
     her_ratio: float = 0.8
     """fraction of each batch relabelled when her is on"""
     backend: str = "grid"
-    """stability backend of the stacking env"""
+    """stability backend of the stacking env (training)"""
+    judge: str | None = None
+    """stability backend of the test epochs (stacking; None: the training backend); when it differs,
+    the final policy is also tested under the training backend (results.json final_judged)"""
+    pool: str = "v1"
+    """target pool version (stacking, goalrl.envs.targets.POOLS): v1 (goal-free ceiling 0.25 / 0.20
+    / 0.17 for 2 / 3 / 4 blocks) or v0 (the first pools)"""
     steps: int | None = None
     """total training steps, rescaling the schedule (None: epochs * the paper's epoch size)"""
     epochs: int = 100
@@ -91,8 +97,9 @@ class TrainConfig:
     """learner steps between hard target updates"""
     tau: float = 0.01
     """soft target update rate"""
-    double_dqn: bool = True
-    """choose the bootstrap action with the online network, value it with the target network"""
+    double_dqn: bool = False
+    """Double DQN (ours): choose the bootstrap action with the online network, value it with the
+    target network (default: the paper's max_a' Q(s', g, a'; theta^-))"""
     loss_function: str = "l2"
     """l2 (the paper's squared error) or smooth_l1"""
     arch: str = "mlp"
@@ -100,7 +107,8 @@ class TrainConfig:
     hidden: int = 64
     """hidden width of the Q network"""
     max_episode_steps: int | None = None
-    """env time limit (None: the env's own)"""
+    """time limit in steps, truncating episodes (None: the env's own: none for navigation, which
+    ends only at the goal as in the paper; n_blocks x (H + W) for stacking)"""
     seed: int = 0
     """seeds the networks, exploration and the envs"""
     record: str | None = None
@@ -116,10 +124,16 @@ class TrainConfig:
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
         from goalrl.backends import available_backends
+        from goalrl.envs.targets import POOLS
 
         spec = ENVS.get(self.env)
         AGENTS.check(self.agent)
         _choice("backend", self.backend, tuple(available_backends()))
+        if self.judge is not None:
+            _choice("judge", self.judge, tuple(available_backends()))
+            if "backend" not in spec.options:
+                raise ValueError(f"--judge picks the stability backend of the test epochs; {self.env} has none")
+        _choice("pool", self.pool, tuple(sorted(POOLS)))
         _choice("arch", self.arch, ARCHS)
         _choice("logger", self.logger, LOGGERS)
         check_device(self.device)
@@ -170,12 +184,28 @@ def paper_schedule(cfg: TrainConfig) -> Schedule:
 
 
 def from_dict(data: dict[str, Any]) -> TrainConfig:
-    """Inverse of ``to_dict``; unknown keys are an error."""
+    """Inverse of ``to_dict`` (of ``upgrade_legacy(data)``); unknown keys are an error."""
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     unknown = sorted(set(data) - names)
     if unknown:
         raise ValueError(f"unknown TrainConfig keys: {', '.join(unknown)}")
-    return TrainConfig(**data)
+    return TrainConfig(**upgrade_legacy(data))
+
+
+def upgrade_legacy(data: dict[str, Any]) -> dict[str, Any]:
+    """A config dict with the values it meant when it was written.
+
+    A config without ``pool`` predates issue 17: it ran on the v0 pools and, for navigation, ``None``
+    for ``max_episode_steps`` meant the time limit of 4 x size steps (now: none).
+    """
+    if "pool" in data:
+        return data
+    from goalrl.envs.registry import V0_STEPS_PER_CELL
+
+    out = {**data, "pool": "v0"}
+    if out.get("env") == "navigation" and out.get("max_episode_steps") is None:
+        out["max_episode_steps"] = V0_STEPS_PER_CELL * int(out.get("size", 5))
+    return out
 
 
 # the smallest value of each numeric field (an optional field may also be None)

@@ -1,9 +1,13 @@
 """Greedy test epochs and the paper's metrics over the episodes they finish.
 
-SR (success rate): finished episodes that reach the goal / finished episodes. For navigation an
-episode counts only when it reaches the goal by a shortest path (steps taken == Manhattan distance);
-for stacking when the built structure equals the target (``is_success``). OR (overlap ratio, stacking):
-mean ``overlap_ratio`` of the end scene over the finished episodes.
+SR (success rate): finished episodes that reach the goal / finished episodes, as the paper counts
+it. For navigation an episode counts only when it reaches the goal by a shortest path (steps taken
+== Manhattan distance); for stacking when the built structure equals the target (``is_success``).
+OR (overlap ratio, stacking): mean ``overlap_ratio`` of the end scene over the finished episodes.
+
+A test epoch is a budget of T env steps, so it always ends, also when an episode never does
+(navigation has no time limit by default): episodes still running at the end are not counted in
+SR or OR; ``unfinished`` says how many there were (at most one per test env).
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ class TestMetrics:
     success_rate: float
     overlap_ratio: float | None
     episodes: int
+    """finished episodes (the denominator of SR)"""
     successes: int
+    unfinished: int = 0
+    """episodes still running when the test epoch's step budget ran out (not counted)"""
 
 
 def run_test_epoch(
@@ -60,12 +67,13 @@ def episode_metrics(rollout: TensorDictBase) -> TestMetrics:
         success &= nxt.get("episode_steps").squeeze(-1) == nxt.get("shortest_path").squeeze(-1)
     episodes = int(done.sum())
     successes = int(success.sum())
+    unfinished = int((~done[..., -1]).sum()) if done.shape[-1] else 0
     overlap = None
     if "overlap_ratio" in nxt:
         ratios = nxt.get("overlap_ratio").squeeze(-1)[done]
         overlap = float(ratios.float().mean()) if episodes else 0.0
     rate = successes / episodes if episodes else 0.0
-    return TestMetrics(rate, overlap, episodes, successes)
+    return TestMetrics(rate, overlap, episodes, successes, unfinished)
 
 
 def best_epoch(history: list[dict[str, float]]) -> int:

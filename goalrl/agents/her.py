@@ -12,7 +12,10 @@ desired goal becomes a goal achieved later in the same episode and the reward is
 
 ``reward_fn`` recomputes the reward with the env's own ``compute_reward`` and, because reaching the
 goal ends an episode, also sets ``terminated`` (and ``done``) where the relabelled goal is reached, so
-the relabelled transition is not bootstrapped past its goal.
+the relabelled transition is not bootstrapped past its goal. The per-event inputs the env records
+in every transition go with it: ``("next", "outcome")`` (the state before the env spawns the next
+block: shaping never scores a spawn) and the failure flags ``("next", "collision")`` /
+``("next", "collapse")``: a failed step reaches no goal and scores 0 for every goal, as in the env.
 """
 
 from __future__ import annotations
@@ -27,6 +30,20 @@ from torchrl.data import HERReplayBuffer, LazyTensorStorage
 from goalrl.agents.config import TrainConfig
 
 NEXT_ACHIEVED = ("next", "achieved_goal")
+NEXT_OUTCOME = ("next", "outcome")
+FAILURE_KEYS = (("next", "collision"), ("next", "collapse"))
+
+
+def failed_steps(td: TensorDictBase) -> torch.Tensor | None:
+    """bool [B, 1]: transitions that failed (collision or collapse); None when the env has no flags."""
+    keys = td.keys(True)
+    flags = [td.get(k) for k in FAILURE_KEYS if k in keys]
+    if not flags:
+        return None
+    failed = flags[0].bool()
+    for flag in flags[1:]:
+        failed = failed | flag.bool()
+    return failed
 
 
 def make_her_reward_fn(reward: str) -> Callable[[TensorDictBase], torch.Tensor]:
@@ -36,8 +53,12 @@ def make_her_reward_fn(reward: str) -> Callable[[TensorDictBase], torch.Tensor]:
     def reward_fn(td: TensorDictBase) -> torch.Tensor:
         desired = td.get("desired_goal")
         achieved, next_achieved = td.get("achieved_goal"), td.get(NEXT_ACHIEVED)
-        r = compute_reward(reward, achieved, next_achieved, desired)
+        outcome = td.get(NEXT_OUTCOME) if NEXT_OUTCOME in td.keys(True) else None
+        failed = failed_steps(td)
+        r = compute_reward(reward, achieved, next_achieved, desired, outcome=outcome, failed=failed)
         reached = (next_achieved == desired).flatten(-2).all(-1, keepdim=True)
+        if failed is not None:
+            reached = reached & ~failed
         for key in (("next", "terminated"), ("next", "done")):
             td.set_(key, td.get(key) | reached)
         if ("next", "is_success") in td.keys(True):

@@ -8,10 +8,15 @@ results.json, checkpoints, learning curve, metrics (TorchRL logger). Returns the
 
 ``cfg.device``: the Q networks, the replay storage and the sampled batches live there; the envs
 step on the CPU and the collector moves data between the two.
+
+``cfg.judge``: the stability backend of the test envs (training stays on ``cfg.backend``); when it
+differs, the final policy is tested once more under each of the two on the same test seed, and
+results.json ``final_judged`` holds both (``{backend: {success_rate, overlap_ratio, episodes}}``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import time
@@ -37,8 +42,8 @@ from goalrl.agents.registry import AGENTS
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
-from goalrl.core.provenance import provenance
 from goalrl.core.logs import plain_torchrl_logs
+from goalrl.core.provenance import provenance
 from goalrl.envs.registry import ENVS, make_env_from_config
 
 TEST_SEED_OFFSET = 1_000_003  # test envs draw episodes independent of the training envs
@@ -151,9 +156,28 @@ def log_epoch(logger: Any, row: dict[str, Any]) -> None:
 
 
 def test_env_count(cfg: TrainConfig, env: EnvBase) -> int:
-    """Test envs: few enough that each runs >= 4 time limits, so long episodes can finish too."""
+    """Test envs: few enough that each runs >= 4 time limits (50 steps where there is none, as in
+    navigation by default), so long episodes can finish too."""
     limit = int(getattr(env, "max_steps", 0) or 50)
     return max(1, min(cfg.n_envs, int(cfg.test_steps or 1) // (4 * limit)))
+
+
+def make_test_env(cfg: TrainConfig, env: EnvBase, backend: str | None = None) -> EnvBase:
+    """The test envs of a run: ``backend`` (default: the judge, else the training backend) judges."""
+    judged = dataclasses.replace(cfg, backend=backend or cfg.judge or cfg.backend)
+    return make_env(judged, test_env_count(cfg, env), cfg.seed + TEST_SEED_OFFSET)
+
+
+def judge_final(cfg: TrainConfig, env: EnvBase, actor: QValueActor) -> dict[str, dict[str, Any]]:
+    """The final policy's test epoch under the judge and under the training backend (same seed)."""
+    judged: dict[str, dict[str, Any]] = {}
+    for backend in dict.fromkeys((str(cfg.judge or cfg.backend), cfg.backend)):
+        test_env = make_test_env(cfg, env, backend)
+        m, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
+        test_env.close()
+        judged[backend] = {"success_rate": m.success_rate, "overlap_ratio": m.overlap_ratio,
+                           "episodes": m.episodes}
+    return judged
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
@@ -166,7 +190,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
     device, logger = resolve_device(cfg.device), make_logger(cfg, out)
     start, cpu_start = time.perf_counter(), time.process_time()
     env = make_env(cfg, cfg.n_envs, cfg.seed)
-    test_env = make_env(cfg, test_env_count(cfg, env), cfg.seed + TEST_SEED_OFFSET)
+    test_env = make_test_env(cfg, env)
     shape, n_actions = grid_shape_of(env), int(env.action_spec.space.n)
     actor = make_qvalue_actor(
         shape, n_actions, use_goal=AGENTS.get(cfg.agent).use_goal, arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
@@ -177,6 +201,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
         _record(cfg, out, test_env, shape)
     results = summarize(cfg, history, wall)
     results["cpu_time_s"] = round(cpu, 2)  # this process's CPU time: the one-core cost on a shared machine
+    if cfg.judge not in (None, cfg.backend):
+        results["final_judged"] = judge_final(cfg, env, actor)
     results["provenance"] = provenance(cells=False)  # git state and the code that ran (run reuse checks it)
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, sort_keys=True))
     plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg), panels=[Panel(
@@ -233,6 +259,7 @@ def _epoch_row(
         "overlap_ratio": m.overlap_ratio,
         "episodes": m.episodes,
         "successes": m.successes,
+        "unfinished": m.unfinished,
         "loss": sum(losses) / len(losses) if losses else None,
         "epoch_wall_s": round(time.perf_counter() - tic, 3),
     }

@@ -56,6 +56,10 @@ def _add_train(rl_sub: Any) -> None:
     p = rl_sub.add_parser("train", help="train GDQN / DQN with the paper's epoch protocol")
     p.add_argument("--out", required=True, help="run folder (results.json, checkpoints, curve, metrics)")
     add_flags(p, TrainConfig, required=("env",), skip=("frames_per_batch",), choices=_choices())
+    p.add_argument("--double", dest="double_dqn", action="store_true", default=argparse.SUPPRESS,
+                   help="alias of --double-dqn (Double DQN; the paper's loss is vanilla DQN)")
+    p.add_argument("--max-steps", dest="max_episode_steps", type=int, default=argparse.SUPPRESS,
+                   help="alias of --max-episode-steps (truncate episodes after this many steps)")
     p.add_argument("--frames-per-batch", type=int, default=None,
                    help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -2,7 +2,8 @@
 
 Each episode draws a random start and a different random goal on a ``size x size`` grid; the
 agent moves left/right/up/down one cell a step, a move off the grid leaves it in place, reaching
-the goal pays +1 and terminates the episode, and ``max_steps`` steps truncate it.
+the goal pays +1 and terminates the episode. As in the paper the episode ends only there; a
+``max_steps`` time limit (truncation) is an option (``goalrl/GridNavigation-v0`` had 4 x size).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from goalrl.envs.goal_env import GoalEnvBase, count_spec, flag_spec, grid_spec
 
 # (row, column) offsets of the actions, indexed by action value.
 MOVES = torch.tensor([[0, -1], [0, 1], [-1, 0], [1, 0]], dtype=torch.int64)
-STEPS_PER_CELL = 4  # default time limit: max_steps = STEPS_PER_CELL * size
 
 
 class GridNavigationEnv(GoalEnvBase):
@@ -26,7 +26,8 @@ class GridNavigationEnv(GoalEnvBase):
     Args:
         size: side of the square grid, >= 2 (the paper uses 5 and 7).
         batch_size: ``[N]``, the number of envs stepped at once.
-        max_steps: time limit in steps (truncation); default ``4 * size``.
+        max_steps: time limit in steps (truncation); None (default): none, the episode ends only
+            at the goal (the paper).
         seed: seed of the env's generator (random when None).
 
     Keys (N envs, H = W = size):
@@ -52,9 +53,9 @@ class GridNavigationEnv(GoalEnvBase):
             raise ValueError(f"size must be >= 2 (start and goal must differ), got {size}")
         super().__init__(batch_size, seed)
         self.size = int(size)
-        self.max_steps = int(max_steps) if max_steps is not None else STEPS_PER_CELL * self.size
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        self.max_steps = None if max_steps is None else int(max_steps)
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1 or None (no time limit), got {self.max_steps}")
         self.observation_spec = self._make_observation_spec()
         n = self.n_envs
         self.pos = torch.zeros(n, 2, dtype=torch.int64)
@@ -95,7 +96,8 @@ class GridNavigationEnv(GoalEnvBase):
         self.steps += 1
         success = (self.pos == self.goal).all(dim=1)
         out = self._observe(success)
-        truncated = (self.steps >= self.max_steps) & ~success
+        limit = self.max_steps if self.max_steps is not None else torch.iinfo(torch.int64).max
+        truncated = (self.steps >= limit) & ~success
         out.set("reward", success.to(torch.float32).unsqueeze(1))
         out.set("terminated", success.unsqueeze(1))
         out.set("truncated", truncated.unsqueeze(1))

@@ -10,16 +10,23 @@ Observations are Dicts of uint8 [H, W] grids ``observation`` / ``achieved_goal``
 ``info["is_success"]`` and the core's other per-step entries are in ``info``.
 ``compute_reward(achieved_goal, desired_goal, info)`` is vectorized over leading dims as
 Gymnasium-Robotics and SB3's HerReplayBuffer expect. The shaped stacking rewards also need the
-state before the step: it is ``info["previous_achieved_goal"]`` (keep infos in the replay buffer,
-e.g. ``HerReplayBuffer(copy_info_dict=True)``).
+state before the step and the step's outcome: ``info["previous_achieved_goal"]`` and
+``info["outcome"]``; every stacking reward reads ``info["collision"]`` / ``info["collapse"]`` (a
+failed step scores 0). Keep infos in the replay buffer, e.g. ``HerReplayBuffer(copy_info_dict=True)``.
 
 Version History (docs/envs.md has the table):
 
-* ``goalrl/GridNavigation-v0``: first version (0e67e71); unchanged since.
+* ``goalrl/GridNavigation-v0``: first version (0e67e71), time limit 4 x size steps.
+* ``goalrl/GridNavigation-v1``: no time limit by default (the paper: the episode ends only at the
+  goal); ``max_steps=K`` truncates.
 * ``goalrl/TargetStacking-v0``: first version with rewards sparse / overlap / distance (0e67e71);
   faster steps with the same episodes per seed (aef6bf4, 57d4355); ``reward="placement"`` added
-  (996123f) beside the unchanged earlier settings, so the id stays v0. ``compute_reward`` raises
-  for placement (release events are not in the grids): no hindsight relabelling for it.
+  (996123f) beside the unchanged earlier settings; the v0 target pools (``pool="v0"``).
+* ``goalrl/TargetStacking-v1``: the v1 target pools (several targets per spawn orientation
+  sequence, off centre; goal-free ceiling 0.25 / 0.18 / 0.15 for 2 / 3 / 4 blocks). Rewards per
+  event in both ids: a spawn is never scored and a failed step scores 0 (before, the distance reward
+  paid +1 for a collapse and -1 for a correct placement); sparse rewards are unchanged.
+  ``compute_reward`` raises for placement (release events are not in the grids).
 """
 
 from __future__ import annotations
@@ -35,10 +42,13 @@ from tensordict import TensorDict
 
 from goalrl.envs.goal_env import GRID_KEYS, GoalEnvBase
 from goalrl.envs.gridworld import GridNavigationEnv
+from goalrl.envs.registry import V0_STEPS_PER_CELL
 from goalrl.envs.rewards import compute_reward
 from goalrl.envs.stacking import TargetStackingEnv
 
-ENV_IDS = ["goalrl/GridNavigation-v0", "goalrl/TargetStacking-v0"]
+ENV_IDS = ["goalrl/GridNavigation-v1", "goalrl/TargetStacking-v1",
+           "goalrl/GridNavigation-v0", "goalrl/TargetStacking-v0"]
+FAILURE_KEYS = ("collision", "collapse")  # info entries of a failed step (stacking)
 _INFO_SKIP = {*GRID_KEYS, "done", "terminated", "truncated", "reward"}
 AGENT_RGB, GOAL_RGB, EMPTY_RGB = (200, 140, 80), (120, 200, 120), (240, 240, 240)
 
@@ -49,6 +59,7 @@ class GoalGymEnv(gym.Env):
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
     core_class: type[GoalEnvBase]
     reward_name = "sparse"
+    has_outcome = False  # the core records next/outcome (the shaped rewards read it)
 
     def __init__(self, render_mode: str | None = None, flat: bool = False, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -92,8 +103,11 @@ class GoalGymEnv(gym.Env):
         """Reward of reaching ``achieved_goal`` (the next state) for ``desired_goal``, [...] float32."""
         achieved = self._grids(achieved_goal)
         desired = self._grids(desired_goal)
-        previous = achieved if self.reward_name == "sparse" else _previous(info, achieved)
-        r = compute_reward(self.reward_name, previous, achieved, desired).numpy()
+        shaped = self.reward_name != "sparse"
+        previous = _from_info(info, "previous_achieved_goal", achieved) if shaped else achieved
+        outcome = _from_info(info, "outcome", achieved) if shaped and self.has_outcome else None
+        r = compute_reward(self.reward_name, previous, achieved, desired, outcome=outcome,
+                           failed=_failed(info, achieved.shape[:-2])).numpy()
         return float(r) if r.ndim == 0 else r
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
@@ -130,40 +144,65 @@ class GoalGymEnv(gym.Env):
         return info
 
 
-def _previous(info: Any, achieved: torch.Tensor) -> torch.Tensor:
-    """Stack ``info["previous_achieved_goal"]`` from one info dict or a sequence of them."""
-    infos = [info] if isinstance(info, Mapping) else list(info if isinstance(info, Sequence | np.ndarray) else [])
+def _infos(info: Any) -> list[Any]:
+    """One info dict or a sequence of them, as a list."""
+    return [info] if isinstance(info, Mapping) else list(info if isinstance(info, Sequence | np.ndarray) else [])
+
+
+def _from_info(info: Any, key: str, achieved: torch.Tensor) -> torch.Tensor:
+    """Stack the grids ``info[key]`` of one info dict or a sequence of them, shaped as ``achieved``."""
     try:
-        prev = np.stack([i["previous_achieved_goal"] for i in infos])
+        grids = np.stack([i[key] for i in _infos(info)])
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(
-            "shaped rewards need info['previous_achieved_goal'] for every transition "
+            f"shaped rewards need info[{key!r}] for every transition "
             "(keep infos in the replay buffer, e.g. HerReplayBuffer(copy_info_dict=True))"
         ) from exc
-    return torch.as_tensor(prev).reshape(achieved.shape)
+    return torch.as_tensor(grids).reshape(achieved.shape)
+
+
+def _failed(info: Any, shape: torch.Size) -> torch.Tensor | None:
+    """bool [...]: the transitions whose info says they failed; None when infos carry no flags."""
+    infos = _infos(info)
+    if not infos or not all(isinstance(i, Mapping) and all(k in i for k in FAILURE_KEYS) for i in infos):
+        return None
+    flags = [any(bool(i[k]) for k in FAILURE_KEYS) for i in infos]
+    return torch.tensor(flags, dtype=torch.bool).reshape(shape)
 
 
 class GridNavigationGymEnv(GoalGymEnv):
-    """Gymnasium ``goalrl/GridNavigation-v0``: GridNavigationEnv at N = 1 (see its docstring)."""
+    """Gymnasium ``goalrl/GridNavigation-v1``: GridNavigationEnv at N = 1 (see its docstring)."""
 
     core_class = GridNavigationEnv
 
 
+class GridNavigationGymEnvV0(GridNavigationGymEnv):
+    """Gymnasium ``goalrl/GridNavigation-v0``: as v1 with the old default time limit of 4 x size."""
+
+    def __init__(self, render_mode: str | None = None, flat: bool = False, **kwargs: Any) -> None:
+        kwargs.setdefault("max_steps", V0_STEPS_PER_CELL * int(kwargs.get("size", 5)))
+        super().__init__(render_mode=render_mode, flat=flat, **kwargs)
+
+
 class TargetStackingGymEnv(GoalGymEnv):
-    """Gymnasium ``goalrl/TargetStacking-v0``: TargetStackingEnv at N = 1 (see its docstring)."""
+    """Gymnasium ``goalrl/TargetStacking-v1`` (``-v0``: ``pool="v0"``): TargetStackingEnv at N = 1."""
 
     core_class = TargetStackingEnv
+    has_outcome = True
 
     def __init__(self, render_mode: str | None = None, flat: bool = False, **kwargs: Any) -> None:
         super().__init__(render_mode=render_mode, flat=flat, **kwargs)
         self.reward_name = self.core.reward_name  # type: ignore[attr-defined]
 
 
-_ENTRY_POINTS = {
-    "goalrl/GridNavigation-v0": GridNavigationGymEnv,
-    "goalrl/TargetStacking-v0": TargetStackingGymEnv,
+_ENTRY_POINTS: dict[str, tuple[type[GoalGymEnv], dict[str, Any]]] = {
+    "goalrl/GridNavigation-v1": (GridNavigationGymEnv, {}),
+    "goalrl/TargetStacking-v1": (TargetStackingGymEnv, {}),
+    "goalrl/GridNavigation-v0": (GridNavigationGymEnvV0, {}),
+    "goalrl/TargetStacking-v0": (TargetStackingGymEnv, {"pool": "v0"}),
 }
 
 for _env_id in ENV_IDS:
     if _env_id not in gym.registry:
-        gym.register(id=_env_id, entry_point=_ENTRY_POINTS[_env_id])
+        _entry, _kwargs = _ENTRY_POINTS[_env_id]
+        gym.register(id=_env_id, entry_point=_entry, kwargs=_kwargs)

@@ -62,11 +62,14 @@ REWARDS: Registry[RewardSpec] = Registry("reward")
 REWARDS.register("sparse", RewardSpec(
     "goalrl.envs.rewards:sparse_reward", "1 when the next state reproduces the target, else 0"))
 REWARDS.register("overlap", RewardSpec(
-    "goalrl.envs.rewards:overlap_reward", "sparse + sign of the change of the overlap ratio (OR)"))
+    "goalrl.envs.rewards:overlap_reward", "sparse + sign of the change of the overlap ratio (OR); "
+    "0 on a failed step"))
 REWARDS.register("distance", RewardSpec(
-    "goalrl.envs.rewards:distance_reward", "sparse - sign of the change of the Manhattan distance (DT)"))
+    "goalrl.envs.rewards:distance_reward", "sparse - sign of the change of the Manhattan distance (DT); "
+    "0 on a failed step"))
 REWARDS.register("placement", RewardSpec(
-    None, "ours: sparse + 1 for a block released wholly inside the target, -1 otherwise (stacking)"))
+    None, "ours: sparse + 1 for a block released wholly inside the target, -1 otherwise (stacking); "
+    "0 on a failed step"))
 
 
 def check_reward_name(name: str) -> str:
@@ -136,6 +139,9 @@ class EnvSpec:
             raise ValueError(f"{env} has no reward {reward!r}; choose one of {', '.join(self.rewards)}")
 
 
+V0_STEPS_PER_CELL = 4  # navigation's time limit before issue 17 (GridNavigation-v0): 4 x size steps
+
+
 def _navigation_schedule(cfg: Any) -> Schedule:
     return Schedule(1_000, 100, 20_000) if cfg.size <= 5 else Schedule(3_000, 100, 30_000)
 
@@ -148,7 +154,7 @@ ENVS.register("navigation", EnvSpec(
 ))
 ENVS.register("stacking", EnvSpec(
     "goalrl.envs.stacking:TargetStackingEnv", lambda cfg: Schedule(10_000, 1_000, 200_000),
-    options={"blocks": "n_blocks", "backend": "backend", "reward": "reward",
+    options={"blocks": "n_blocks", "backend": "backend", "reward": "reward", "pool": "pool",
              "max_episode_steps": "max_steps"},
     updates_per_batch=16, rewards=("sparse", "overlap", "distance", "placement"),
     label=lambda cfg: f"{cfg.blocks} blocks",

@@ -1,12 +1,15 @@
 """The paper's rewards for goal-conditioned stacking, vectorized, from occupancy grids alone.
 
 Every reward takes ``(achieved, next_achieved, desired)``: occupancy grids of shape [..., H, W]
-(uint8 or bool; any leading batch dims) and returns float32 [...]. They depend on nothing else, so
-hindsight relabelling (a new ``desired``) can recompute them.
+(uint8 or bool; any leading batch dims) and returns float32 [...], plus two optional per-event
+inputs the stacking env records in every transition: ``outcome`` (the next state as the action left
+it, before the env spawns the next block; default ``next_achieved``) and ``failed`` (bool [...]: the
+step failed, a collision or a collapse). They depend on nothing else, so hindsight relabelling (a
+new ``desired``) can recompute them.
 
 * sparse:   1 when ``next_achieved == desired`` (the target is reproduced), else 0.
-* overlap:  sparse + sign(o(next) - o(now)), o(s, g) = |s AND g| / |g| (the overlap ratio, eq. ovl).
-* distance: sparse - sign(d(next) - d(now)), d(s, g) = sum of D_g over the occupied cells of s,
+* overlap:  sparse + sign(o(outcome) - o(now)), o(s, g) = |s AND g| / |g| (the overlap ratio, eq. ovl).
+* distance: sparse - sign(d(outcome) - d(now)), d(s, g) = sum of D_g over the occupied cells of s,
             D_g the Manhattan (taxicab) distance transform of the target: the distance in cells
             from a cell to the nearest target cell, 0 inside the target. Manhattan distances are
             integers, so d and its changes are exact in float32 and the env's incremental sums
@@ -19,7 +22,10 @@ hindsight relabelling (a new ``desired``) can recompute them.
             hindsight relabelling reject it. It uses the target grid alone, like the paper's two.
 
 The shaping terms are the paper's +1 / -1 / 0 rules; following reward shaping (Ng et al., 1999)
-they are added to the task reward, so success pays in every variant.
+they are added to the task reward, so success pays in every variant. A failed step scores 0 in
+every reward (``compute_reward(..., failed=)``): the paper pays nothing but the final +1, so no
+reward may make a failure pay (with ``next_achieved`` a collapse, which drops the falling block from
+the state, would earn the distance reward's +1).
 """
 
 from __future__ import annotations
@@ -94,17 +100,21 @@ def goal_distance(state: torch.Tensor, dist_map: torch.Tensor) -> torch.Tensor:
 
 
 def sparse_reward(
-    achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor
+    achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor,
+    outcome: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """float32 [...]: 1 when the next state reproduces the target, else 0."""
+    """float32 [...]: 1 when the next state reproduces the target, else 0 (``outcome`` unused)."""
     return is_success(next_achieved, desired).to(torch.float32)
 
 
 def overlap_reward(
-    achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor
+    achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor,
+    outcome: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """float32 [...]: sparse + sign of the change of the overlap ratio (+1 up, -1 down, 0 same)."""
-    delta = overlap_ratio(next_achieved, desired) - overlap_ratio(achieved, desired)
+    """float32 [...]: sparse + sign of the change of the overlap ratio from ``achieved`` to
+    ``outcome`` (default ``next_achieved``): +1 up, -1 down, 0 same."""
+    after = next_achieved if outcome is None else outcome
+    delta = overlap_ratio(after, desired) - overlap_ratio(achieved, desired)
     return sparse_reward(achieved, next_achieved, desired) + torch.sign(delta)
 
 
@@ -112,20 +122,34 @@ def distance_reward(
     achieved: torch.Tensor,
     next_achieved: torch.Tensor,
     desired: torch.Tensor,
+    outcome: torch.Tensor | None = None,
     dist_map: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """float32 [...]: sparse - sign of the change of d (+1 closer, -1 farther, 0 same).
+    """float32 [...]: sparse - sign of the change of d from ``achieved`` to ``outcome`` (default
+    ``next_achieved``): +1 closer, -1 farther, 0 same.
 
     ``dist_map`` (float32 [..., H, W], ``distance_maps(desired)``) may be passed to skip computing it.
     """
     dmap = distance_maps(desired) if dist_map is None else dist_map
-    delta = goal_distance(next_achieved, dmap) - goal_distance(achieved, dmap)
+    after = next_achieved if outcome is None else outcome
+    delta = goal_distance(after, dmap) - goal_distance(achieved, dmap)
     return sparse_reward(achieved, next_achieved, desired) - torch.sign(delta)
 
 
 def compute_reward(
-    name: str, achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor
+    name: str, achieved: torch.Tensor, next_achieved: torch.Tensor, desired: torch.Tensor,
+    *, outcome: torch.Tensor | None = None, failed: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The reward ``name`` of a batch of transitions, float32 [...] (any recomputable reward of
-    ``goalrl.envs.registry.REWARDS``: "sparse", "overlap", "distance" and those users register)."""
-    return reward_function(name)(achieved, next_achieved, desired)
+    ``goalrl.envs.registry.REWARDS``: "sparse", "overlap", "distance" and those users register).
+
+    ``outcome`` (grids [..., H, W]) is passed on to the reward when given (the stacking env's
+    ``next/outcome``); ``failed`` (bool [...]) zeroes the reward of failed steps.
+    """
+    fn = reward_function(name)
+    r = fn(achieved, next_achieved, desired) if outcome is None else fn(
+        achieved, next_achieved, desired, outcome=outcome)
+    r = torch.as_tensor(r, dtype=torch.float32)
+    if failed is not None:
+        r = r.masked_fill(failed.reshape(r.shape).bool(), 0.0)
+    return r

@@ -1,6 +1,6 @@
 """Target stacking (the paper's "Target Stacking Environment"), N episodes stepped at once in torch.
 
-Per episode a target is drawn from the pool for ``n_blocks``; its blocks are spawned one at a time,
+Per episode a target is drawn from the pool (version ``pool``) for ``n_blocks``; its blocks are spawned one at a time,
 with the target's orientation, in the top rows at a random column. Actions move the block one cell
 left, right or down. The paper's detection on two maps: the *background* (placed blocks) and the
 *foreground* (the moving block). A move whose incoming foreground leaves the grid or overlaps the
@@ -9,6 +9,11 @@ the block is occupied (or the block is on the ground) is a vertical contact: the
 and the structure's stability is asked of the physics backend (cached by structure). A collapse
 ends the episode (the released block is not added: achieved goals are always standing structures);
 after the last block the episode ends, successful iff the placed structure equals the target.
+
+Rewards per event (docs/envs.md has the table): shaping compares the state before the step with
+``outcome``, the scene as the action left it before the env spawns the next block, so a spawn is
+never scored; a step that fails (collision, a spawn onto the structure, collapse) scores 0 in every
+reward, so a collapse never earns a shaping bonus.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from goalrl.envs.drawing import render_grid
 from goalrl.envs.goal_env import GoalEnvBase, count_spec, flag_spec, grid_spec
 from goalrl.envs.registry import check_env_reward
 from goalrl.envs.stability import CacheStats, StabilityCache
-from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target, select_targets, target_pool
+from goalrl.envs.targets import DEFAULT_GRID_SIZE, DEFAULT_POOL, Target, select_targets, target_pool
 
 LEFT, RIGHT, DOWN = 0, 1, 2
 _K = torch.arange(BLOCK_LENGTH_CELLS)
@@ -56,10 +61,11 @@ class TargetStackingEnv(GoalEnvBase):
         cache: cache stability by structure (False: ask the backend on every release).
         check_kwargs: passed to ``check_stability`` (seconds, hz, tau, early_exit).
         targets: names of the pool targets to draw from (default: the whole pool).
+        pool: target pool version (``goalrl.envs.targets.POOLS``): "v1" (default) or "v0".
 
     Keys (N envs): observation / achieved_goal (state: placed + moving block), desired_goal
-    (target): uint8 [N, H, W]; action int64 [N] in {0: left, 1: right, 2: down}; next/reward
-    float32 [N, 1]; done / terminated / truncated / is_success / collision / collapse bool [N, 1];
+    (target), outcome (the state as the action left it, before the env spawns the next block):
+    uint8 [N, H, W]; action int64 [N] in {0: left, 1: right, 2: down}; next/reward float32 [N, 1]; done / terminated / truncated / is_success / collision / collapse bool [N, 1];
     overlap_ratio float32 [N, 1]; episode_steps / blocks_placed / target_index int64 [N, 1].
     """
 
@@ -77,9 +83,11 @@ class TargetStackingEnv(GoalEnvBase):
         cache: bool = True,
         check_kwargs: dict[str, Any] | None = None,
         targets: Sequence[str] | None = None,
+        pool: str = DEFAULT_POOL,
     ) -> None:
         self.reward_name = check_env_reward("stacking", reward)
-        self.pool: tuple[Target, ...] = select_targets(target_pool(n_blocks), targets)
+        self.pool_version = pool
+        self.pool: tuple[Target, ...] = select_targets(target_pool(n_blocks, pool), targets)
         super().__init__(batch_size, seed)
         self.n_blocks, self.grid_size = n_blocks, (int(grid_size[0]), int(grid_size[1]))
         self.max_steps = int(max_steps) if max_steps is not None else n_blocks * sum(self.grid_size)
@@ -109,7 +117,7 @@ class TargetStackingEnv(GoalEnvBase):
         b, (h, w) = self.batch_size, self.grid_size
         flags = {k: flag_spec(b) for k in EVENT_KEYS}
         counts = {k: count_spec(b) for k in ("episode_steps", "blocks_placed", "target_index")}
-        grids = {k: grid_spec(b, h, w) for k in ("observation", "achieved_goal", "desired_goal")}
+        grids = {k: grid_spec(b, h, w) for k in ("observation", "achieved_goal", "desired_goal", "outcome")}
         ratio = Unbounded(shape=(*b, 1), dtype=torch.float32)
         return Composite(**grids, **flags, **counts, overlap_ratio=ratio, shape=b)
 
@@ -125,9 +133,11 @@ class TargetStackingEnv(GoalEnvBase):
         # |background AND target| and d(background) (Manhattan), kept incrementally
         self.bg_overlap, self.bg_distance = zeros(), zeros()
         self.overlap, self.distance = zeros(), zeros()  # the same for the current state
+        self.outcome_overlap, self.outcome_distance = zeros(), zeros()  # ... and for ``outcome``
         self.desired = torch.zeros(n, h, w, dtype=torch.uint8)  # target grid per env
         self.size = torch.ones(n)  # target cells per env, float32
         self.placement = torch.zeros(n, dtype=torch.int64)  # this step's release score (+1/-1/0)
+        self.spawned = zeros(torch.bool)  # the moving block was spawned on the last step
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -143,7 +153,9 @@ class TargetStackingEnv(GoalEnvBase):
                 t.index_fill_(0, idx, 0)
             self._spawn(idx)
         false = torch.zeros(self.n_envs, dtype=torch.bool)
-        return self._observe(false, false, false)
+        # envs not reset keep their last outcome (``maybe_reset`` relies on unchanged entries)
+        kept = self.spawned.index_fill(0, idx, False)
+        return self._observe(false, false, false, kept)
 
     def _spawn(self, idx: torch.Tensor) -> torch.Tensor:
         """Spawn the next target block in the top rows of envs ``idx`` (int64 [K]); bool [N]: blocked."""
@@ -172,10 +184,11 @@ class TargetStackingEnv(GoalEnvBase):
         self.col = torch.where(moved, col, self.col)
         self.cells = torch.where(moved.unsqueeze(1), cells, self.cells)
         release = moved & self._supported()
-        collapse, finished, blocked = self._release(release)
+        collapse, finished, blocked, spawned = self._release(release)
         self.steps = self.steps + 1
-        out = self._observe(collision | blocked, collapse, finished)
-        out.set("reward", self._reward(prev_overlap, prev_distance, out.get("is_success")))
+        out = self._observe(collision | blocked, collapse, finished, spawned)
+        failed = collision | blocked | collapse
+        out.set("reward", self._reward(prev_overlap, prev_distance, out.get("is_success"), failed))
         return out
 
     def _outside(self, row: torch.Tensor, col: torch.Tensor) -> torch.Tensor:
@@ -209,13 +222,13 @@ class TargetStackingEnv(GoalEnvBase):
         packed = torch.take(self._packed, flat).sum(dim=1) * mask.long()
         return packed & (PACK - 1), packed >> PACK_BITS
 
-    def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Place released blocks that stand; bool [N] (collapse, finished, next spawn blocked)."""
+    def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Place released blocks that stand; bool [N] (collapse, finished, next spawn blocked, spawned)."""
         none = torch.zeros_like(release)
         self.placement = torch.zeros(self.n_envs, dtype=torch.int64)
         idx = release.nonzero().squeeze(1)
         if not len(idx):
-            return none, none, none
+            return none, none, none, none
         h, w = self.grid_size
         codes = self.codes.index_select(0, idx)
         code = 1 + self.orient * h * w + self.row * w + self.col
@@ -235,16 +248,24 @@ class TargetStackingEnv(GoalEnvBase):
         spawn = stands & ~finished
         spawn_idx = spawn.nonzero().squeeze(1)
         blocked = self._spawn(spawn_idx) if len(spawn_idx) else none
-        return release & ~stands, finished, blocked
+        return release & ~stands, finished, blocked, spawn
 
     # ----------------------------------------------------------- observation
-    def _observe(self, collision: torch.Tensor, collapse: torch.Tensor, finished: torch.Tensor) -> TensorDict:
+    def _observe(
+        self, collision: torch.Tensor, collapse: torch.Tensor, finished: torch.Tensor, spawned: torch.Tensor
+    ) -> TensorDict:
+        """The step's TensorDict; ``spawned`` bool [N]: the moving block was spawned on this step."""
         n, (h, w) = self.n_envs, self.grid_size
+        self.spawned = spawned
         src = self.active.to(torch.uint8).unsqueeze(1).expand(-1, BLOCK_LENGTH_CELLS)
         state = self.background.clone().scatter_add_(1, self.cells, src).view(n, h, w)
+        outcome = torch.where(spawned.view(n, 1, 1), self.background.view(n, h, w), state)
         fg_overlap, fg_distance = self._target_sums(self.cells, self.active)
         self.overlap = self.bg_overlap + fg_overlap
         self.distance = self.bg_distance + fg_distance
+        kept = (~spawned).long()  # the outcome holds the moving block unless it was just spawned
+        self.outcome_overlap = self.bg_overlap + fg_overlap * kept
+        self.outcome_distance = self.bg_distance + fg_distance * kept
         # every target has n_blocks blocks, so a full background equals the target iff it covers it
         success = finished & (self.bg_overlap == self.size)
         terminated = collision | collapse | finished
@@ -254,6 +275,7 @@ class TargetStackingEnv(GoalEnvBase):
             "observation": state,
             "achieved_goal": state.clone(),
             "desired_goal": self.desired,  # replaced (never modified) on reset
+            "outcome": outcome,
             "overlap_ratio": col(self.overlap.float() / self.size),
             "is_success": col(success),
             "collision": col(collision),
@@ -267,8 +289,12 @@ class TargetStackingEnv(GoalEnvBase):
         }
         return TensorDict(out, batch_size=self.batch_size)
 
-    def _reward(self, prev_overlap: torch.Tensor, prev_distance: torch.Tensor, success: torch.Tensor) -> torch.Tensor:
-        """float32 [N, 1]: ``rewards.compute_reward(name, previous, achieved, desired)``, incrementally.
+    def _reward(
+        self, prev_overlap: torch.Tensor, prev_distance: torch.Tensor, success: torch.Tensor,
+        failed: torch.Tensor,
+    ) -> torch.Tensor:
+        """float32 [N, 1]: ``rewards.compute_reward(name, achieved, next achieved, desired,
+        outcome=next outcome, failed=failed)``, incrementally.
 
         Exact: overlaps count cells and Manhattan distances are integers. "placement" adds the score
         of this step's release (``_release``), which no pair of grids shows.
@@ -277,10 +303,10 @@ class TargetStackingEnv(GoalEnvBase):
         if self.reward_name == "placement":
             r = r + self.placement.unsqueeze(1).float()
         elif self.reward_name == "overlap":
-            r = r + torch.sign(self.overlap - prev_overlap).unsqueeze(1).float()
+            r = r + torch.sign(self.outcome_overlap - prev_overlap).unsqueeze(1).float()
         elif self.reward_name == "distance":
-            r = r - torch.sign(self.distance - prev_distance).unsqueeze(1).float()
-        return r
+            r = r - torch.sign(self.outcome_distance - prev_distance).unsqueeze(1).float()
+        return r.masked_fill(failed.unsqueeze(1), 0.0)
 
     # ------------------------------------------------------------- extras
     @property
