@@ -181,8 +181,8 @@ def test_every_help_shows_the_default_of_each_flag() -> None:
     missing = []
     for name, parser, action in _flags(build_parser(), "goalrl"):
         if isinstance(action, argparse._HelpAction | argparse._VersionAction
-                      | argparse._StoreTrueAction):
-            continue
+                      | argparse._StoreTrueAction) or action.default is argparse.SUPPRESS:
+            continue  # switches, and aliases (another flag's help shows the shared default)
         shown = parser.formatter_class(prog=name)._get_help_string(action) or ""
         if "default" not in shown:
             missing.append(f"{name} {action.option_strings[0]}")

@@ -11,8 +11,9 @@ import torch
 from PIL import Image
 
 from goalrl.cli import main as goalrl_main  # noqa: E402
-from goalrl.experiments.stability_data import generate_dataset  # noqa: E402
+from goalrl.towers.jobs import LEGACY
 from goalrl.towers.layout import image_path, read_index  # noqa: E402
+from goalrl.towers.writer import GenerateConfig, generate
 from goalrl.vision.data import load_split
 from goalrl.vision.predict import (
     EVAL_NAME,
@@ -31,9 +32,12 @@ EVAL_KEYS = {
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """64 balanced 4B-2D-Uni scenes at 32 px (32 train, 32 test), seed 0."""
+    """64 balanced 4B-2D-Uni column towers at 32 px (32 train, 32 test), seed 0, framed by the fit
+    camera (``jobs.LEGACY``): the tower fills the small frame, as the thresholds below were measured
+    (under the fixed camera a 4-block tower is a few pixels wide at 32 px)."""
     root = tmp_path_factory.mktemp("vision") / "tiny-4b"
-    generate_dataset(root, 64, 32, seed=0, workers=1, groups=("4B-2D-Uni",), progress=False)
+    config = GenerateConfig(groups=("4B-2D-Uni",), per_group=64, image_size=32, seed=0, **LEGACY)
+    generate(root, config, workers=1, progress=False)
     return root
 
 

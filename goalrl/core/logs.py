@@ -15,7 +15,8 @@ PLAIN_FORMAT = "%(asctime)s [%(name)s][%(levelname)s] %(message)s"
 def plain_torchrl_logs() -> None:
     """Give the ``torchrl`` logger's stream handlers a colourless format off a terminal."""
     for handler in logging.getLogger("torchrl").handlers:
-        if isinstance(handler, logging.StreamHandler) and not _is_terminal(handler.stream):
+        own = type(handler.formatter).__module__.startswith("torchrl")  # not another tool's handler
+        if own and isinstance(handler, logging.StreamHandler) and not _is_terminal(handler.stream):
             handler.setFormatter(logging.Formatter(PLAIN_FORMAT))
 
 
