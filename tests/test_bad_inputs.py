@@ -67,8 +67,8 @@ def test_a_run_folder_is_reused_or_replaced_only_when_asked(tmp_path: Path, caps
     assert capsys.readouterr().out.endswith(f"reused -> {out}\n")
     assert json.loads((out / "results.json").read_text()) == first
     assert main([*RL, "--out", str(out), "--resume", "--seed", "1"]) == 2
-    assert _error(capsys) == (f"--resume: {out} holds a finished run of another config; pass "
-                              "--overwrite to replace it")
+    assert _error(capsys) == (f"--resume: {out} holds a finished run of another config (or of "
+                              "changed code); pass --overwrite to replace it")
     (out / "stale.rrd").write_bytes(b"an old recording")
     assert main([*RL, "--out", str(out), "--overwrite", "--seed", "1"]) == 0
     assert not (out / "stale.rrd").exists()

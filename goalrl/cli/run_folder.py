@@ -5,8 +5,9 @@
 * ``--overwrite``: ``--out`` is deleted first (only when it holds a run of this command: one of
   its ``markers``; never an unrelated folder), then trained afresh;
 * ``--resume``: a finished run of the same config in ``--out`` is reused (its results printed,
-  nothing trained); an unfinished one (no results yet) is trained again from the start in place;
-  a finished run of another config is refused (use ``--overwrite``).
+  nothing trained; RL runs must also have recorded unchanged code, as recipe reuse requires); an
+  unfinished one (no results yet) is trained again from the start in place; a finished run of
+  another config is refused (use ``--overwrite``).
 
 The handlers check this after the config validated and before any work. Library callers
 (``goalrl.agents.trainer.train``, ``goalrl.vision.train.fit``, the recipes) keep their own reuse.
@@ -57,5 +58,5 @@ def prepare_run_folder(out: str | Path, args: argparse.Namespace, markers: Seque
 
 def finished_elsewise(out: str | Path) -> ValueError:
     """The error of ``--resume`` on a finished run of another config."""
-    return ValueError(f"--resume: {out} holds a finished run of another config; pass --overwrite "
-                      "to replace it")
+    return ValueError(f"--resume: {out} holds a finished run of another config (or of changed "
+                      "code); pass --overwrite to replace it")
