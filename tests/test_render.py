@@ -137,3 +137,13 @@ def test_paper_resolution_800() -> None:
     r.close()
     assert out.rgb.shape == (800, 800, 3) and out.mask.sum() > 0.002 * 800 * 800
     assert abs(pixels_per_metre(out.camera) - 3.57 * pixels_per_metre(fixed_camera(COLUMN, 224))) < 0.1
+
+
+def test_fixed_camera_puts_the_horizon_on_one_row_whatever_the_tower(fixed) -> None:
+    short = Scene((Block((0, 0, 0.5), SIZE),))
+    tall = Scene(tuple(Block((0, 0, 0.5 + k), SIZE) for k in range(20)))
+    rows = []
+    for scene in (short, tall):
+        sky = (fixed.render(scene).rgb.astype(int).min(axis=2) > 240)[:, 2]  # the left column
+        rows.append(int(np.nonzero(~sky)[0][0]))  # first ground row
+    assert abs(rows[0] - rows[1]) <= 1 and 5 < rows[0] < 20  # 64 px: about 13 px of sky

@@ -56,7 +56,8 @@ class Backend(Protocol):
     ) -> StabilityResult:
         """Label ``scene``. ``settle`` (with ``early_exit``): a block passing tau does not stop the
         run; it goes on until every block is at rest again, so the final poses are those a full
-        run ends with, sooner (the label is the same)."""
+        run ends with, sooner (the label is the same). A backend written before ``settle`` may lack
+        it: dataset generation then simulates a kept unstable tower again in full."""
         ...
 
     def close(self) -> None: ...

@@ -27,6 +27,7 @@ LIGHT_DIFFUSE = 0.45
 LIGHT_SPECULAR = 0.05
 BLOCK_RGBA_TEXTURED = (1.0, 1.0, 1.0, 1.0)  # white: the texture carries the wood colour
 GROUND_RGBA = (0.80, 0.80, 0.78, 1.0)
+BACKDROP_DEPTH = 1e-3  # m: the backdrop ground's top lies this far below the slab's (no z-fighting)
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,9 @@ class CameraSpec:
     near: float
     far: float
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    backdrop: bool = False
+    """draw the ground out to the far plane (a horizon at a fixed image row for a fixed view
+    direction) instead of ending at the physics slab's edge"""
 
 
 @dataclass(frozen=True)
@@ -71,7 +75,7 @@ class TinyRendererClient:
         with_mask: bool = True,
     ) -> Frame:
         """Render ``scene`` (or its blocks moved to ``poses`` = centres (N, 3), quats (N, 4) xyzw)."""
-        bodies = self._build(scene)
+        bodies = self._build(scene, camera)
         if poses is not None:
             self._move(bodies, poses)
         return self._capture(camera, bodies, with_mask)
@@ -80,7 +84,7 @@ class TinyRendererClient:
         self, scene: Scene, camera: CameraSpec, poses: tuple[np.ndarray, np.ndarray]
     ) -> tuple[Frame, np.ndarray]:
         """The before frame (with mask) and the after frame's RGB, building the bodies once."""
-        bodies = self._build(scene)
+        bodies = self._build(scene, camera)
         before = self._capture(camera, bodies, with_mask=True)
         self._move(bodies, poses)
         return before, self._capture(camera, bodies, with_mask=False).rgb
@@ -89,10 +93,12 @@ class TinyRendererClient:
         for body, c, q in zip(bodies, poses[0], poses[1], strict=True):
             p.resetBasePositionAndOrientation(body, c.tolist(), q.tolist(), physicsClientId=self.client)
 
-    def _build(self, scene: Scene) -> list[int]:
+    def _build(self, scene: Scene, camera: CameraSpec) -> list[int]:
         p.resetSimulation(physicsClientId=self.client)
         bodies = load_scene(self.client, scene, visual=True)
         p.changeVisualShape(0, -1, rgbaColor=GROUND_RGBA, physicsClientId=self.client)
+        if camera.backdrop:
+            self._add_backdrop(camera.far)
         if self._texture_path is not None:
             tex = p.loadTexture(self._texture_path, physicsClientId=self.client)
             for body in bodies:
@@ -101,6 +107,12 @@ class TinyRendererClient:
                     physicsClientId=self.client,
                 )
         return bodies
+
+    def _add_backdrop(self, half: float) -> None:
+        """A visual-only ground slab of half side ``half`` m, just under the physics slab."""
+        shape = p.createVisualShape(p.GEOM_BOX, halfExtents=(half, half, 0.5), rgbaColor=GROUND_RGBA,
+                                    physicsClientId=self.client)
+        p.createMultiBody(0.0, -1, shape, (0, 0, -0.5 - BACKDROP_DEPTH), physicsClientId=self.client)
 
     def _capture(self, camera: CameraSpec, bodies: list[int], with_mask: bool) -> Frame:
         view = p.computeViewMatrix(camera.eye, camera.target, camera.up, physicsClientId=self.client)

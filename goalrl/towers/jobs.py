@@ -8,6 +8,7 @@ metadata row; the driver writes the files. Each worker process keeps one backend
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -131,13 +132,13 @@ def sample_labelled(
     clock = {} if clock is None else clock
     rng = towers.scene_rng(config.seed, group, index)
     want = designated_label(config, index)
-    settle = config.settle and want is not True
+    check = {"settle": True} if config.settle and want is not True and _settles(backend) else {}
     stable_seen = 0
     for attempt in range(1, config.max_attempts + 1):
         t0 = time.perf_counter()
         scene = towers.sample_tower(group, rng, config.generator)
         t1 = time.perf_counter()
-        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz, settle=settle)
+        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz, **check)
         clock["sample"] = clock.get("sample", 0.0) + t1 - t0
         clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
         stable_seen += int(result.stable)
@@ -153,6 +154,12 @@ def sample_labelled(
     )
 
 
+def _settles(backend: Backend) -> bool:
+    """Whether ``backend`` takes ``settle`` (one written before it may not: its kept unstable towers
+    are then simulated again in full, as with ``settle=False``)."""
+    return "settle" in inspect.signature(backend.check_stability).parameters
+
+
 def _run_to_the_end(
     backend: Backend, scene: Scene, config: GenerateConfig, result: StabilityResult
 ) -> StabilityResult:
@@ -160,7 +167,7 @@ def _run_to_the_end(
 
     The after-simulation frame must show the tower at t = T, not the moment a block passed tau.
     (Early "at_rest" and "settled" stops already show the final state: nothing moves any more.)
-    Only datasets made with ``settle=False`` get here: the whole run again, from t = 0.
+    Only ``settle=False`` (or a backend without it) gets here: the whole run again, from t = 0.
     """
     if result.stop_reason != "moved":
         return result

@@ -21,6 +21,7 @@ bytes.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 from collections.abc import Callable
@@ -38,6 +39,7 @@ ELEVATION_DEG = 12.0  # camera elevation above the horizontal, degrees
 FOV_DEG = 35.0  # vertical field of view, degrees
 FRAME_MARGIN = 1.15  # the bounding box fills 1 / margin of the image's smaller side
 FIXED_DISTANCE = 60.0  # m: the fixed camera's distance to the tower centre (see the docstring)
+FIXED_NEAR, FIXED_FAR = 1.0, 2000.0  # m: the fixed camera's clip planes (its ground reaches far)
 NEAR_CLIP = 0.1  # m
 WOOD_TEXTURE_SIZE = 256  # px: side of the square wood texture
 WOOD_TEXTURE_SEED = 20161  # the texture is the same for every dataset
@@ -81,9 +83,12 @@ def frame_camera(scene: Scene, size: int) -> CameraSpec:
 
 
 def fixed_camera(scene: Scene, size: int) -> CameraSpec:
-    """The "fixed" camera: as ``frame_camera`` but always ``FIXED_DISTANCE`` m from the box centre."""
+    """The "fixed" camera: as ``frame_camera`` but always ``FIXED_DISTANCE`` m from the box centre,
+    with fixed clip planes and the ground drawn out to the far one, so the horizon is at the same
+    image row in every picture (the view direction never changes)."""
     lo, hi = _box(scene)
-    return _front_camera(lo, hi, FIXED_DISTANCE, size)
+    camera = _front_camera(lo, hi, FIXED_DISTANCE, size)
+    return dataclasses.replace(camera, near=FIXED_NEAR, far=FIXED_FAR, backdrop=True)
 
 
 def fit_distance(lo: np.ndarray, hi: np.ndarray) -> float:
