@@ -56,6 +56,8 @@ def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
     assert recipe.main([*argv, "--workers", "2"]) == 0  # cells trained in worker processes
     path = tmp_path / "results" / "target_stacking.json"
     first = json.loads(path.read_text())
+    ceiling = first["rows"].pop(0)  # every stacking table leads with the pool's goal-free ceiling
+    assert ceiling["label"] == "2 blocks goal-free ceiling" and ceiling["ours"] == {"SR": 0.25}
     labels = [row["label"] for row in first["rows"]]
     assert labels == ["2 blocks DQN", "2 blocks GDQN+DT+HER", "2 blocks GDQN+PL"]
     assert first["rows"][0]["paper"] == {"SR": 0.70, "OR": 0.70}
@@ -68,12 +70,23 @@ def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
     assert "| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) | OR (ours) | OR (paper) |" \
         in path.with_suffix(".md").read_text()
     assert recipe.main([*argv, "--reuse-only"]) == 0  # runs from the workers reused in-process
-    assert json.loads(path.read_text())["rows"] == first["rows"]
+    assert json.loads(path.read_text())["rows"] == [ceiling, *first["rows"]]
     _tamper_code(tmp_path / "runs" / "target_stacking_smoke" / "2_blocks_dqn" / "seed0")
     assert recipe.main([*argv, "--reuse-only"]) == 0  # its code "changed": not reused
     again = json.loads(path.read_text())
-    assert [row["label"] for row in again["rows"]] == labels[1:]
+    assert [row["label"] for row in again["rows"]] == [ceiling["label"], *labels[1:]]
     assert "Not run yet (no finished runs for all seeds): 2 blocks dqn." in again["notes"]
+
+
+def test_stacking_recipe_judged_by_pybullet(tmp_path: Path, load_recipe) -> None:
+    argv = smoke(tmp_path, "--blocks", "2", "--variants", "gdqn", "--judge", "pybullet")
+    assert load_recipe("target_stacking").main(argv) == 0
+    res = json.loads((tmp_path / "results" / "target_stacking.json").read_text())
+    labels = [row["label"] for row in res["rows"]]
+    assert labels == ["2 blocks goal-free ceiling", "2 blocks GDQN", "2 blocks, final policies judged by grid",
+                      "2 blocks, final policies judged by pybullet"]
+    assert res["config"]["judge"] == "pybullet" and res["extra"]["cells"]["2 gdqn"]["config"]["judge"] == "pybullet"
+    assert all(0.0 <= row["ours"]["final SR"] <= 1.0 for row in res["rows"][2:])
 
 
 def test_stacking_recipe_rejects_unknown_variant(tmp_path: Path, load_recipe) -> None:

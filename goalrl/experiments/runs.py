@@ -22,7 +22,7 @@ from goalrl.core.results import SR_COLUMNS
 from goalrl.experiments.cells import run_cells
 
 RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
-            "cpu_time_s", "steps_per_s", "seed")  # per-run results a sweep keeps
+            "cpu_time_s", "steps_per_s", "seed", "final_judged")  # per-run results a sweep keeps
 LAST_EPOCHS = 10  # "last-10 SR": the mean SR of a run's last test epochs
 
 
