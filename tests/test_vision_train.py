@@ -124,6 +124,11 @@ def test_cli_train_eval_record_and_errors(tiny: Path, tmp_path: Path, capsys) ->
     assert _recorded_steps(record) == {"vision/image": 32, "vision/cam": 32, "vision/p_stable": 32,
                                        "vision/label": 32}
     assert json.loads((run / EVAL_NAME).read_text())["masks"] is True
+    capsys.readouterr()
+    assert goalrl_main(["replay", str(record), "--print"]) == 0  # names what a vision recording holds
+    assert capsys.readouterr().out.splitlines()[0] == (
+        f"{record}: stability predictions (goalrl-vision-eval): 32 test images, each with its CAM "
+        "and P(stable)")
     bad = ["vision", "train", "--data", str(tiny), "--out", str(tmp_path / "x"),
            "--train-groups", "5B-2D-Uni"]
     assert goalrl_main(bad) == 2
