@@ -42,10 +42,13 @@ def _choices() -> dict[str, RegistryChoice]:
     from goalrl.backends import available_backends
     from goalrl.core.devices import DEVICES
     from goalrl.envs.registry import ENVS, REWARDS
+    from goalrl.envs.targets import POOLS
 
     return {"env": RegistryChoice("env", ENVS.names), "agent": RegistryChoice("agent", AGENTS.names),
             "reward": RegistryChoice("reward", REWARDS.names),
             "backend": RegistryChoice("backend", available_backends),
+            "judge": RegistryChoice("backend", available_backends),
+            "pool": RegistryChoice("target pool", lambda: sorted(POOLS)),
             "arch": RegistryChoice("arch", lambda: ARCHS), "device": RegistryChoice("device", lambda: DEVICES),
             "logger": RegistryChoice("logger", lambda: LOGGERS)}
 
