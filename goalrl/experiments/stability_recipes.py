@@ -194,7 +194,6 @@ def _config(args: argparse.Namespace, data: Path, recipe: str, spec: Spec) -> An
 def fit_cell(cell: FitCell) -> dict[str, Any]:
     """Train (or, reusing, evaluate) one model; its eval report with train time, history and the
     run's code record."""
-    from dataclasses import asdict
 
     from goalrl.vision.predict import evaluate_run
     from goalrl.vision.train import PROVENANCE_NAME, fit
@@ -202,7 +201,7 @@ def fit_cell(cell: FitCell) -> dict[str, Any]:
     cfg = cell.config
     run = Path(cfg.out)
     start = time.perf_counter()
-    if cell.reuse and (run / "config.json").is_file() and _same(run, asdict(cfg)):
+    if cell.reuse and (run / "config.json").is_file() and _same(run, cfg):
         report = evaluate_run(run, cfg.data, cfg.test_groups, progress=False)
     else:
         report = fit(cfg)
@@ -216,17 +215,11 @@ def _recorded_code(path: Path) -> Any:
     return json.loads(path.read_text()).get("code") if path.is_file() else None
 
 
-def _same(run: Path, config: dict[str, Any]) -> bool:
-    """The run has ``config`` (up to how it was shown / where it ran) and unchanged code."""
+def _same(run: Path, cfg: Any) -> bool:
+    """The run is a finished run of ``cfg`` (``TrainConfig.finished_in``) made by unchanged code."""
     from goalrl.vision.train import PROVENANCE_NAME
 
-    if not same_code(_recorded_code(run / PROVENANCE_NAME)):
-        return False
-    old = json.loads((run / "config.json").read_text())
-    ignore = {"progress", "device"}  # how a run was shown and where it ran, not what it trained
-    return {k: v for k, v in old.items() if k not in ignore} == {
-        k: v for k, v in config.items() if k not in ignore
-    }
+    return same_code(_recorded_code(run / PROVENANCE_NAME)) and cfg.finished_in(run)
 
 
 def percent(x: float) -> float:
