@@ -65,11 +65,32 @@ def test_readme_tables_carry_their_notes_and_provenance() -> None:
         assert provenance_line(data) in own
 
 
+def python_blocks_with_output() -> list[tuple[str, str | None]]:
+    """Each python block and the ```text block right after it (what it prints), if any."""
+    pairs = re.findall(r"```python\n(.*?)```\n(?:\n```text\n(.*?)```\n)?", TEXT, flags=re.S)
+    return [(code, out or None) for code, out in pairs]
+
+
+def test_readme_python_blocks_that_print_say_what() -> None:
+    pairs = python_blocks_with_output()
+    assert len(pairs) == len(blocks("python"))
+    for i, (code, out) in enumerate(pairs):
+        assert ("print(" in code) == (out is not None), f"python block {i}: print without output"
+
+
 @pytest.mark.parametrize("index", range(len(blocks("python"))))
-def test_readme_python_block_runs(index: int, tmp_path: Path) -> None:
+def test_readme_python_block_prints_what_it_says(
+    index: int, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, expected = python_blocks_with_output()[index]
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
-        exec(compile(blocks("python")[index], f"README.md python block {index}", "exec"), {})
+        capsys.readouterr()
+        exec(compile(code, f"README.md python block {index}", "exec"), {})
+        logs = re.compile(r"^.*\[torchrl\]\[[A-Z]+\].*\n", flags=re.M)  # TorchRL logs to stdout
+        printed = logs.sub("", capsys.readouterr().out)
     finally:
         os.chdir(cwd)
+    if expected is not None:
+        assert printed == expected, f"README python block {index} printed:\n{printed}"
