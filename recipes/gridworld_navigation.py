@@ -10,6 +10,8 @@ mean SR of the last 10 test epochs, each mean ± std over seeds, beside the pape
 
 from __future__ import annotations
 
+import json
+import statistics
 import sys
 import time
 from collections.abc import Sequence
@@ -21,7 +23,7 @@ from goalrl.agents.trainer import run_title
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import run_grid
+from goalrl.experiments.runs import run_dir, run_grid
 
 NAME = "gridworld_navigation"
 PAPER = {(5, "dqn"): 0.67, (5, "gdqn"): 0.97, (7, "dqn"): 0.67, (7, "gdqn"): 0.95}
@@ -35,6 +37,18 @@ def config_for(scale: str, size: int, agent: str) -> TrainConfig:
     if scale == "default":
         return replace(base, steps=(20_000 if size == 5 else 60_000))
     return base
+
+
+def test_episodes(root: Path, title: str, seeds: Sequence[int]) -> dict[str, float | None]:
+    """Finished episodes per test epoch (mean over epochs and seeds) and in the best epoch (mean
+    over seeds), from each run's history (``run_dir(root, title, seed)/results.json``)."""
+    every, at_best = [], []
+    for seed in seeds:
+        run = json.loads((run_dir(root, title, seed) / "results.json").read_text())
+        every += [h["episodes"] for h in run["history"]]
+        at_best.append(run["history"][run["best_epoch"]]["episodes"])
+    return {"episodes/epoch": statistics.fmean(every),
+            "episodes at best": statistics.fmean(at_best)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -55,13 +69,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             missing.append(label)
             continue
         ours, spread = s.sr_metrics()  # best-epoch, final and last-10 SR, std over seeds
+        ours.update(test_episodes(Path(args.runs) / NAME, run_title(cfg), seeds))
         rows.append(Row(label, ours, {"SR": paper}, spread))
         run_wall += s.wall_time_s
         cells[label] = {"config": cfg.resolved().to_dict(), "runs": s.runs}
         print(f"{label}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} (paper {paper})")
     notes = (f"Scale {args.scale}, {len(seeds)} seeds; the per-epoch SR of every run is in the JSON "
              "(extra.cells). Wall time: sum over the runs (shared 2-core machine). Success = goal "
-             "reached by a shortest path, in ours and in the paper.")
+             "reached by a shortest path, in ours and in the paper. A test epoch is the paper's 100 "
+             "greedy steps in one env, episodes ending only at the goal, and SR counts the finished "
+             "episodes: 'episodes/epoch' is their mean number per test epoch, 'episodes at best' "
+             "the number in the best epoch. Where a policy rarely reaches the goal (DQN, which "
+             "sees no goal) the best of 100 epochs is an epoch with one or two lucky episodes, so "
+             "its best-epoch SR says little: read the final and last-10 columns.")
     if missing:
         notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
     write_results(NAME, rows, title="Gridworld navigation: DQN vs GDQN", out_dir=args.results,
