@@ -6,9 +6,20 @@ import json
 from pathlib import Path
 
 import pytest
+from PIL import Image
 
+from goalrl.core.provenance import code_changes
+from goalrl.core.results import render
 from goalrl.experiments.stability_data import dataset_folder, generate_dataset  # noqa: E402
-from goalrl.experiments.stability_recipes import SCALES, paper_value, parse_args, scale_of  # noqa: E402
+from goalrl.experiments.stability_recipes import (  # noqa: E402
+    PAPER_CROSS,
+    PAPER_GENERAL,
+    PAPER_INTRA,
+    SCALES,
+    paper_value,
+    parse_args,
+    scale_of,
+)
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
 
@@ -30,20 +41,78 @@ def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"data": base / "data", "runs": base / "runs", "out": base / "results"}
 
 
+def run_recipe(name: str, roots: dict[str, Path], load_recipe, *extra: str) -> dict:
+    argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs",
+            str(roots["runs"]), "--results", str(roots["out"]), "--no-progress", *extra]
+    assert load_recipe(name).main(argv) == 0
+    return json.loads((roots["out"] / f"{name}.json").read_text())
+
+
+def run_eval(roots: dict[str, Path], recipe: str, run: str) -> dict:
+    return json.loads((roots["runs"] / f"{recipe}-smoke" / run / "eval.json").read_text())
+
+
 @pytest.mark.parametrize("name", list(RECIPES))
 def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe) -> None:
-    recipe = load_recipe(name)
-    argv = ["--scale", "smoke", "--data-root", str(roots["data"]), "--runs",
-            str(roots["runs"]), "--results", str(roots["out"])]
-    assert recipe.main(argv) == 0
-    payload = json.loads((roots["out"] / f"{name}.json").read_text())
+    payload = run_recipe(name, roots, load_recipe)
     assert len(payload["rows"]) == RECIPES[name]
     assert payload["config"]["scale"] == "smoke"
-    assert (roots["out"] / f"{name}.md").read_text().startswith("# ")
+    assert code_changes(payload["provenance"]["code"]) == []  # made by today's code, and says so
+    assert f"recipes/{name}.py" in payload["provenance"]["code"]["files"]
+    assert render(payload) == (roots["out"] / f"{name}.md").read_text()
+    CHECKS[name](payload, roots)
+
+
+def check_intra(payload: dict, roots: dict[str, Path]) -> None:
+    """Each row is its own run's eval.json, in percent, beside the paper's cell for the group."""
     for row in payload["rows"]:
-        assert all(v is None or -1.0 <= v <= 100.0 for v in row["ours"].values())
-    if name == "stability_cam":
-        assert (roots["out"] / "stability_cam.png").stat().st_size > 1000
+        ev = run_eval(roots, "stability_intra_group", row["label"])
+        assert row["ours"]["accuracy"] == pytest.approx(100 * ev["accuracy"])
+        assert row["ours"]["majority"] == pytest.approx(
+            100 * ev["majority_baseline_per_group"][row["label"]])
+        assert row["paper"]["accuracy"] == paper_value(PAPER_INTRA, row["label"])
+
+
+def check_cross(payload: dict, roots: dict[str, Path]) -> None:
+    assert [r["label"] for r in payload["rows"]] == ["simple -> complex", "complex -> simple"]
+    for row in payload["rows"]:
+        ev = run_eval(roots, "stability_cross_group", row["label"].replace(" -> ", "-to-"))
+        assert row["ours"]["accuracy"] == pytest.approx(100 * ev["accuracy"])
+        assert row["paper"]["accuracy"] == PAPER_CROSS[row["label"]]
+
+
+def check_generalization(payload: dict, roots: dict[str, Path]) -> None:
+    rgb = run_eval(roots, "stability_generalization", "rgb")["accuracy_per_group"]
+    mask = run_eval(roots, "stability_generalization", "mask")["accuracy_per_group"]
+    groups = [r for r in payload["rows"] if r["label"] in SCENE_GROUPS]
+    assert groups and {r["label"] for r in groups} <= set(rgb)
+    for row in groups:
+        assert row["ours"]["RGB"] == pytest.approx(100 * rgb[row["label"]])
+        assert row["ours"]["mask"] == pytest.approx(100 * mask[row["label"]])
+        assert row["paper"]["RGB"] == paper_value(PAPER_GENERAL, row["label"])
+
+
+def check_cam(payload: dict, roots: dict[str, Path]) -> None:
+    rows = {r["label"]: r["ours"] for r in payload["rows"]}
+    assert "CAM (unstable) vs flow" in rows and any(k.startswith("chance") for k in rows)
+    for ours in rows.values():
+        assert -1.0 <= ours["pearson"] <= 1.0 and 0.0 <= ours["top-20% IoU"] <= 1.0
+    with Image.open(roots["out"] / "stability_cam.png") as im:
+        im.load()  # a whole PNG, not just bytes
+        assert min(im.size) >= 100
+
+
+CHECKS = {"stability_intra_group": check_intra, "stability_cross_group": check_cross,
+          "stability_generalization": check_generalization, "stability_cam": check_cam}
+
+
+def test_reuse_gives_the_same_table_without_training(roots: dict[str, Path], load_recipe) -> None:
+    first = run_recipe("stability_cross_group", roots, load_recipe)
+    model = roots["runs"] / "stability_cross_group-smoke" / "simple-to-complex" / "model.pt"
+    stamp = model.stat().st_mtime_ns
+    again = run_recipe("stability_cross_group", roots, load_recipe, "--reuse")
+    assert again["rows"] == first["rows"]
+    assert model.stat().st_mtime_ns == stamp  # evaluated, not trained again
 
 
 def test_paper_tables_and_scale_overrides() -> None:
