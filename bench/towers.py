@@ -29,6 +29,7 @@ import numpy as np
 
 from goalrl.backends import make_backend
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.scene import Scene
 from goalrl.towers.sampling import BLOCK_SIZE, GENERATORS, SCENE_GROUPS, sample_tower, scene_rng
 
@@ -128,7 +129,9 @@ def main(argv: list[str] | None = None) -> int:
             print(path)
         return 0
     groups = list(SCENE_GROUPS) if args.groups == "all" else args.groups.split(",")
+    start = time.perf_counter()
     report = statistics(groups, generators, args.draws, args.seed)
+    report.update(provenance=provenance(cells=False), wall_time_s=round(time.perf_counter() - start, 1))
     print(table(report["results"]))
     atomic_write_text(OUT, json.dumps(report, indent=1, sort_keys=True) + "\n")
     print(f"wrote {OUT}")
