@@ -201,6 +201,11 @@ def _notes(max_place: int | None, no_robot: bool) -> str:
              "manipulation success is a lower bound." if max_place else
              "Baxter placed every predicted-stable candidate (up to 3 attempts, 2 mm noise).")
     return ("Scenes are simulated (pybullet) with a changed look, not the paper's photographs. "
+            "Our scene i is our own single-layer structure, not the paper's real scene i: the "
+            "paper columns are printed beside ours row by row only as the paper's own per-scene "
+            "figures (its Table of six real scenes), so compare the 'all candidates' row, not "
+            "single rows. The towers are the column generator's, with the fitted camera, as "
+            "before issue 16. "
             "Labels: (successful / ground-truth-stable placements). 'oracle' = analytic grid "
             "backend's accuracy against pybullet; 'CoM stable' = 1 when the candidate nearest the "
             f"structure's centre of mass is stable. {robot}")
