@@ -25,7 +25,8 @@ def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
     labels = [row["label"] for row in res["rows"]]
     assert labels == ["5x5 DQN", "5x5 GDQN", "7x7 DQN", "7x7 GDQN"]
     assert [row["paper"]["SR"] for row in res["rows"]] == [0.67, 0.97, 0.67, 0.95]
-    assert all(set(row["ours"]) == set(SR_COLUMNS) for row in res["rows"])
+    episodes = {"episodes/epoch", "episodes at best"}  # finished episodes per test epoch
+    assert all(set(row["ours"]) == set(SR_COLUMNS) | episodes for row in res["rows"])
     assert all(set(row["spread"]) == set(SR_COLUMNS) for row in res["rows"])  # 2 seeds: a spread
     runs = res["extra"]["cells"]["5x5 GDQN"]["runs"]
     for run in runs:  # the per-epoch history is kept; final and last-10 come from it
@@ -33,6 +34,12 @@ def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
         assert run["final_success_rate"] == run["success_rate_history"][-1]
         assert run["last_success_rate"] == statistics.fmean(run["success_rate_history"][-10:])
     row = res["rows"][1]
+    histories = [json.loads((tmp_path / "runs" / "gridworld_navigation" / "gdqn_navigation_5x5"
+                             / f"seed{s}" / "results.json").read_text()) for s in (0, 1)]
+    assert row["ours"]["episodes/epoch"] == statistics.fmean(
+        h["episodes"] for r in histories for h in r["history"])
+    assert row["ours"]["episodes at best"] == statistics.fmean(
+        r["history"][r["best_epoch"]]["episodes"] for r in histories)
     assert row["ours"]["last-10 SR"] == statistics.fmean(r["last_success_rate"] for r in runs)
     assert row["spread"]["final SR"] == statistics.pstdev(r["final_success_rate"] for r in runs)
     assert "recipes/gridworld_navigation.py" in res["provenance"]["code"]["files"]
