@@ -2,9 +2,11 @@
 
 Two models: trained on every simple group's train split and tested on every complex group's test
 split, and the reverse. Writes results/stability_cross_group.json and .md with the paper's 69.9%
-and 86.9% beside ours, plus the in-distribution accuracy and majority baseline of each direction.
+and 86.9% beside ours, plus the in-distribution accuracy and majority baseline of each direction,
+and the transfer accuracy on the natural-rate test set of the target groups
+(``goalrl.experiments.natural_rate``) beside that set's majority baseline.
 
-    python recipes/stability_cross_group.py --scale smoke|default|paper
+    python recipes/stability_cross_group.py --scale smoke|default|paper [--natural-data DIR | --no-natural]
 """
 
 from __future__ import annotations
@@ -13,17 +15,23 @@ import sys
 import time
 
 from goalrl.core.results import Row, write_results
+from goalrl.experiments.natural_rate import (
+    add_natural_flags,
+    ensure_natural_data,
+    evaluate_natural,
+    natural_cells,
+)
 from goalrl.experiments.stability_recipes import (
     COMPLEX,
     PAPER_CROSS,
     SIMPLE,
     Spec,
     ensure_data,
-    parse_args,
     percent,
     recipe_config,
     run_folder,
     scale_of,
+    stability_parser,
     train_many,
 )
 from goalrl.vision.predict import evaluate_run
@@ -33,10 +41,13 @@ DIRECTIONS = {"simple -> complex": (SIMPLE, COMPLEX), "complex -> simple": (COMP
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(__doc__.splitlines()[0], argv)
+    parser = stability_parser(__doc__.splitlines()[0])
+    add_natural_flags(parser)
+    args = parser.parse_args(argv)
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
+    natural = ensure_natural_data(args, scale.render_size)
     specs = [Spec(label.replace(" -> ", "-to-"), train, test, scale.epochs)
              for label, (train, test) in DIRECTIONS.items()]
     reports = train_many(args, data, NAME, specs)
@@ -47,18 +58,23 @@ def main(argv: list[str] | None = None) -> int:
         # Also the same model on its own groups' test split (how much is lost in transfer).
         own = evaluate_run(run, data, train_groups, progress=False)
         evaluate_run(run, data, test_groups, progress=False)  # leave eval.json = the transfer test
+        nat = evaluate_natural(run, natural, test_groups)
         ours = {
             "accuracy": percent(report["accuracy"]),
             "same-groups accuracy": percent(own["accuracy"]),
             "majority": percent(_majority(report)),
+            **natural_cells(nat),
         }
         rows.append(Row(label, ours, {"accuracy": PAPER_CROSS[label]}))
         extra[label] = {"transfer": report["accuracy_per_group"], "same": own["accuracy_per_group"],
+                        "natural": None if nat is None else nat["accuracy_per_group"],
                         "train_time_s": report["train_time_s"], "history": report["history"]}
         print(f"{label}: {ours['accuracy']:.1f}% (paper {PAPER_CROSS[label]})")
     write_results(
         NAME, rows, title="Cross-group stability prediction: accuracy (%)",
-        config=recipe_config(args, scale, data), wall_time_s=time.perf_counter() - start,
+        config={**recipe_config(args, scale, data),
+                "natural_data": None if natural is None else str(natural)},
+        wall_time_s=time.perf_counter() - start,
         notes=_notes(scale), out_dir=args.results, extra=extra,
     )
     return 0
@@ -76,7 +92,9 @@ def _notes(scale) -> str:
         f"Simple = the 8 groups with 4 or 6 blocks, complex = the 8 with 10 or 14 (2D/3D, "
         f"Uni/NonUni). {scale.per_group // 2} train scenes per group, {scale.image_size} px, "
         f"{scale.epochs} epochs, trained from scratch. 'same-groups accuracy' = the model on the "
-        "test split of the groups it was trained on."
+        "test split of the groups it was trained on. 'natural' = the transfer test on the target "
+        "groups of the natural-rate test set (another seed, every tower kept whatever its "
+        "label), beside that set's majority baseline ('natural majority')."
     )
 
 

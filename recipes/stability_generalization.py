@@ -2,21 +2,36 @@
 
 One model on RGB and one on foreground masks (the paper's switch for real images, "comparable
 results"), both trained on the train split of all 16 scene groups and tested on each group's test
-split. ``--curve 50,150`` also trains RGB models on fewer training scenes per group, to show what
-more synthetic data buys (plot in results/stability_generalization_curve.png). Writes
+split. ``--train-seeds 0,1,2`` trains both models once per seed on the same dataset (the dataset
+seed is ``--seed``) and reports the mean and std over seeds. Each model is also tested on the
+natural-rate test set (``goalrl.experiments.natural_rate``), beside its majority baseline, and each
+3D group shows the front-view ceiling of its test split (``goalrl.experiments.front_view``).
+``--curve 50,150`` also trains RGB models (first seed) on fewer training scenes per group, to show
+what more synthetic data buys (plot in results/stability_generalization_curve.png). Writes
 results/stability_generalization.json and .md with the paper's accuracies beside ours.
 
-    python recipes/stability_generalization.py --scale smoke|default|paper [--curve N,N]
+    python recipes/stability_generalization.py --scale smoke|default|paper [--train-seeds 0,1,2]
+        [--curve N,N] [--natural-data DIR | --no-natural]
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from goalrl.core.figures import pyplot, save_png
 from goalrl.core.results import Row, write_results
+from goalrl.experiments.front_view import ceiling_percent, front_view_ceilings
+from goalrl.experiments.natural_rate import (
+    add_natural_flags,
+    ensure_natural_data,
+    evaluate_natural,
+    natural_cells,
+)
 from goalrl.experiments.stability_recipes import (
     PAPER_GENERAL,
     Spec,
@@ -24,6 +39,7 @@ from goalrl.experiments.stability_recipes import (
     paper_value,
     percent,
     recipe_config,
+    run_folder,
     scale_of,
     stability_parser,
     train_many,
@@ -34,17 +50,30 @@ NAME = "stability_generalization"
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, curve = _parse(argv)
+    args, curve, seeds = _parse(argv)
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
-    specs = [Spec("rgb", None, None, scale.epochs), Spec("mask", None, None, scale.epochs, True)]
-    specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=n) for n in curve]
-    rgb, mask, *smaller = train_many(args, data, NAME, specs)
-    groups = [g for g in SCENE_GROUPS if g in rgb["accuracy_per_group"]]
-    rows = [_row(g, rgb, mask) for g in groups]
-    rows.append(_mean_row(rows))
-    points = {scale.per_group // 2: rgb, **dict(zip(curve, smaller, strict=True))}
+    natural = ensure_natural_data(args, scale.render_size)
+    per_seed: list[dict] = []
+    smaller: list[dict] = []
+    for seed in seeds:
+        specs = [Spec(_run("rgb", seed, seeds), None, None, scale.epochs),
+                 Spec(_run("mask", seed, seeds), None, None, scale.epochs, True)]
+        if seed == seeds[0]:
+            specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=n) for n in curve]
+        rgb, mask, *more = train_many(_seeded(args, seed), data, NAME, specs)
+        nat = {kind: evaluate_natural(run_folder(args, NAME, spec.run_name), natural, None)
+               for kind, spec in zip(("rgb", "mask"), specs, strict=False)}
+        per_seed.append({"seed": seed, "rgb": rgb, "mask": mask, "natural": nat})
+        smaller = smaller or more
+    groups = [g for g in SCENE_GROUPS if g in per_seed[0]["rgb"]["accuracy_per_group"]]
+    ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
+                                   executor=args.executor)
+    rows = [_row(g, per_seed, ceilings) for g in groups]
+    rows.append(_mean_row(rows, per_seed))
+    first = per_seed[0]["rgb"]
+    points = {scale.per_group // 2: first, **dict(zip(curve, smaller, strict=True))}
     if curve:
         _plot_curve(points, args.results / f"{NAME}_curve.png")
     for row in rows:
@@ -52,10 +81,11 @@ def main(argv: list[str] | None = None) -> int:
               f"paper {row.paper['RGB']}")
     write_results(
         NAME, rows, title="Generalization: one model for all 16 groups, test accuracy (%) per group",
-        config={**recipe_config(args, scale, data), "curve": curve},
-        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
-        extra={"train_time_s": {"rgb": rgb["train_time_s"], "mask": mask["train_time_s"]},
-               "history": {"rgb": rgb["history"], "mask": mask["history"]},
+        config={**recipe_config(args, scale, data), "curve": curve, "train_seeds": seeds,
+                "natural_data": None if natural is None else str(natural)},
+        wall_time_s=time.perf_counter() - start, notes=_notes(scale, seeds, natural),
+        out_dir=args.results,
+        extra={"seeds": [_seed_extra(s) for s in per_seed], "front_view": ceilings,
                "curve": {str(n): {"accuracy": r["accuracy"],
                                   "accuracy_per_group": r["accuracy_per_group"]}
                          for n, r in sorted(points.items())}},
@@ -63,29 +93,90 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _run(kind: str, seed: int, seeds: list[int]) -> str:
+    """Run name of one model: ``rgb`` / ``mask`` for the first seed, ``rgb-s1`` ... for others."""
+    return kind if seed == seeds[0] else f"{kind}-s{seed}"
+
+
+def _seeded(args: argparse.Namespace, seed: int) -> argparse.Namespace:
+    """The recipe's options with ``seed`` as the training seed (the dataset is already chosen)."""
+    return argparse.Namespace(**{**vars(args), "seed": seed})
+
+
+def _seed_extra(result: dict) -> dict:
+    return {"seed": result["seed"],
+            **{kind: {"accuracy_per_group": result[kind]["accuracy_per_group"],
+                      "train_time_s": result[kind]["train_time_s"],
+                      "history": result[kind]["history"],
+                      "natural": None if result["natural"][kind] is None
+                      else result["natural"][kind]["accuracy_per_group"]}
+               for kind in ("rgb", "mask")}}
+
+
 def _parse(argv: list[str] | None) -> tuple:
     p = stability_parser(__doc__.splitlines()[0])
     p.add_argument("--curve", default="",
                    help="comma-separated smaller train scenes per group (an accuracy-vs-data curve)")
+    p.add_argument("--train-seeds", default=None, metavar="S,S",
+                   help="training seeds, comma-separated (default: --seed alone); the dataset "
+                        "is always --seed's")
+    add_natural_flags(p)
     args = p.parse_args(argv)
-    return args, [int(x) for x in args.curve.split(",") if x.strip()]
+    seeds = _ints(args.train_seeds) if args.train_seeds else [args.seed]
+    if len(set(seeds)) != len(seeds):
+        p.error(f"--train-seeds repeats a seed: {args.train_seeds}")
+    return args, _ints(args.curve), seeds
 
 
-def _row(group: str, rgb: dict, mask: dict) -> Row:
+def _ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x.strip()]
+
+
+def _row(group: str, per_seed: list[dict], ceilings: dict) -> Row:
+    rgb = [percent(s["rgb"]["accuracy_per_group"][group]) for s in per_seed]
+    mask = [percent(s["mask"]["accuracy_per_group"][group]) for s in per_seed]
+    natural = [natural_cells(s["natural"]["rgb"], group) for s in per_seed]
+    nat = [c["natural"] for c in natural]
     ours = {
-        "RGB": percent(rgb["accuracy_per_group"][group]),
-        "mask": percent(mask["accuracy_per_group"][group]),
-        "majority": percent(rgb["majority_baseline_per_group"][group]),
+        "RGB": _mean(rgb),
+        "mask": _mean(mask),
+        "majority": percent(per_seed[0]["rgb"]["majority_baseline_per_group"][group]),
+        "natural": None if None in nat else _mean(nat),
+        "natural majority": natural[0]["natural majority"],
+        "front-view ceiling": ceiling_percent(ceilings, group),
     }
-    return Row(group, ours, {"RGB": paper_value(PAPER_GENERAL, group)})
+    return Row(group, ours, {"RGB": paper_value(PAPER_GENERAL, group)}, _spreads(rgb, mask, nat))
 
 
-def _mean_row(rows: list[Row]) -> Row:
-    def mean(values: list) -> float:
-        return round(sum(values) / len(values), 1)
+def _mean(values: list) -> float:
+    return round(sum(values) / len(values), 1)
 
-    ours = {m: mean([r.ours[m] for r in rows]) for m in ("RGB", "mask", "majority")}
-    return Row("mean of groups", ours, {"RGB": mean([r.paper["RGB"] for r in rows])})
+
+def _spreads(rgb: list, mask: list, natural: list) -> dict[str, float]:
+    """Std over training seeds (none with one seed)."""
+    if len(rgb) < 2:
+        return {}
+    spread = {"RGB": float(np.std(rgb)), "mask": float(np.std(mask))}
+    if None not in natural:
+        spread["natural"] = float(np.std(natural))
+    return {k: round(v, 1) for k, v in spread.items()}
+
+
+def _mean_row(rows: list[Row], per_seed: list[dict]) -> Row:
+    """Mean over groups (of each seed's model, then over seeds for the spread)."""
+    def mean_of(metric: str) -> float | None:
+        values = [r.ours[metric] for r in rows]
+        return None if None in values else _mean(values)
+
+    ours = {m: mean_of(m) for m in ("RGB", "mask", "majority", "natural", "natural majority")}
+    ours["front-view ceiling"] = None
+    per = {kind: [_mean([percent(s[kind]["accuracy_per_group"][r.label]) for r in rows])
+                  for s in per_seed] for kind in ("rgb", "mask")}
+    nat = [None if s["natural"]["rgb"] is None else
+           _mean([natural_cells(s["natural"]["rgb"], r.label)["natural"] for r in rows])
+           for s in per_seed]
+    paper: dict[str, float | None] = {"RGB": _mean([r.paper["RGB"] for r in rows])}
+    return Row("mean of groups", ours, paper, _spreads(per["rgb"], per["mask"], nat))
 
 
 def _plot_curve(points: dict[int, dict], path: Path) -> None:
@@ -111,14 +202,25 @@ def _mean_blocks(report: dict, blocks: str) -> float:
     return 100 * sum(accs) / len(accs)
 
 
-def _notes(scale) -> str:
+def _notes(scale, seeds: list[int], natural: Path | None) -> str:
+    spread = (f"Each cell is the mean ± std (population) over training seeds "
+              f"{', '.join(map(str, seeds))} on one dataset; " if len(seeds) > 1
+              else f"One training seed ({seeds[0]}); ")
+    nat = ("'natural' = the RGB models on a natural-rate test set (another seed of the same "
+           "generator and camera, every tower kept whatever its label, so the labels come at the "
+           "generator's own rate, unlike the balanced test split); 'natural majority' = always "
+           "guessing that set's more common label. " if natural is not None
+           else "No natural-rate test set (--no-natural). ")
     return (
-        f"Trained from scratch ({scale.image_size} px input, {scale.epochs} epochs) on "
+        spread + f"trained from scratch ({scale.image_size} px input, {scale.epochs} epochs) on "
         f"{scale.per_group // 2} train scenes per group x 16 groups; tested on the other "
-        f"{scale.per_group - scale.per_group // 2} per group. The paper: VGG fine-tuned from "
-        "ImageNet on 800 px renders, 500 train scenes per group. 'mask' = the same network on "
+        f"{scale.per_group - scale.per_group // 2} per group (balanced). The paper: VGG fine-tuned "
+        "from ImageNet on 800 px renders, 500 train scenes per group. 'mask' = the same network on "
         "foreground masks (1 channel); the paper gives no per-group table for masks. 'majority' = "
-        "always guessing the group's more common label."
+        "always guessing the group's more common label. " + nat + "'front-view ceiling' (3D "
+        "groups) = 100 % minus the share of test scenes that fall only in depth (they stand when "
+        "pybullet locks the blocks to the image plane), the best a reader of the front image "
+        "can do if it reads everything else right (goalrl.experiments.front_view)."
     )
 
 

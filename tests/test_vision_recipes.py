@@ -10,6 +10,7 @@ from PIL import Image
 
 from goalrl.core.provenance import code_changes
 from goalrl.core.results import render
+from goalrl.experiments.natural_rate import NATURAL_PER_GROUP
 from goalrl.experiments.stability_data import dataset_folder, generate_dataset  # noqa: E402
 from goalrl.experiments.stability_recipes import (  # noqa: E402
     PAPER_CROSS,
@@ -29,6 +30,7 @@ RECIPES = {
     "stability_generalization": 17,
     "stability_cam": 4,
 }
+EXTRA_ARGS = {"stability_generalization": ("--train-seeds", "0,1")}  # a spread over two seeds
 
 
 @pytest.fixture(scope="module")
@@ -48,13 +50,33 @@ def run_recipe(name: str, roots: dict[str, Path], load_recipe, *extra: str) -> d
     return json.loads((roots["out"] / f"{name}.json").read_text())
 
 
-def run_eval(roots: dict[str, Path], recipe: str, run: str) -> dict:
-    return json.loads((roots["runs"] / f"{recipe}-smoke" / run / "eval.json").read_text())
+def run_eval(roots: dict[str, Path], recipe: str, run: str, name: str = "eval.json") -> dict:
+    return json.loads((roots["runs"] / f"{recipe}-smoke" / run / name).read_text())
+
+
+def check_natural(ours: dict, natural: dict, group: str, payload: dict) -> None:
+    """The natural cells are the run's eval_natural.json on that group of the natural-rate set."""
+    assert ours["natural"] == pytest.approx(100 * natural["accuracy_per_group"][group], abs=0.051)
+    assert ours["natural majority"] == pytest.approx(
+        100 * natural["majority_baseline_per_group"][group], abs=0.051)
+    assert natural["data"] == payload["config"]["natural_data"] != payload["config"]["data"]
+    assert natural["n_per_group"][group] == NATURAL_PER_GROUP["smoke"]  # both splits
+
+
+def check_ceiling(ours: dict, group: str, roots: dict[str, Path]) -> None:
+    """3D groups: 100 % minus the depth-only share of the test split; 2D groups: '-'."""
+    if "-3D-" not in group:
+        assert ours["front-view ceiling"] is None
+        return
+    cached = json.loads((roots["runs"] / "front_view" / "stability-smoke-dropper-n4-s0-test.json")
+                        .read_text())["groups"][group]
+    assert 0 <= cached["depth_only"] <= cached["unstable"] <= cached["n"] == 2
+    assert ours["front-view ceiling"] == pytest.approx(100 * (1 - cached["depth_only"] / 2))
 
 
 @pytest.mark.parametrize("name", list(RECIPES))
 def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe) -> None:
-    payload = run_recipe(name, roots, load_recipe)
+    payload = run_recipe(name, roots, load_recipe, *EXTRA_ARGS.get(name, ()))
     assert len(payload["rows"]) == RECIPES[name]
     assert payload["config"]["scale"] == "smoke"
     assert code_changes(payload["provenance"]["code"]) == []  # made by today's code, and says so
@@ -71,6 +93,9 @@ def check_intra(payload: dict, roots: dict[str, Path]) -> None:
         assert row["ours"]["majority"] == pytest.approx(
             100 * ev["majority_baseline_per_group"][row["label"]])
         assert row["paper"]["accuracy"] == paper_value(PAPER_INTRA, row["label"])
+        natural = run_eval(roots, "stability_intra_group", row["label"], "eval_natural.json")
+        check_natural(row["ours"], natural, row["label"], payload)
+        check_ceiling(row["ours"], row["label"], roots)
 
 
 def check_cross(payload: dict, roots: dict[str, Path]) -> None:
@@ -79,17 +104,27 @@ def check_cross(payload: dict, roots: dict[str, Path]) -> None:
         ev = run_eval(roots, "stability_cross_group", row["label"].replace(" -> ", "-to-"))
         assert row["ours"]["accuracy"] == pytest.approx(100 * ev["accuracy"])
         assert row["paper"]["accuracy"] == PAPER_CROSS[row["label"]]
+        natural = run_eval(roots, "stability_cross_group", row["label"].replace(" -> ", "-to-"),
+                           "eval_natural.json")
+        assert row["ours"]["natural"] == pytest.approx(100 * natural["accuracy"], abs=0.051)
 
 
 def check_generalization(payload: dict, roots: dict[str, Path]) -> None:
-    rgb = run_eval(roots, "stability_generalization", "rgb")["accuracy_per_group"]
-    mask = run_eval(roots, "stability_generalization", "mask")["accuracy_per_group"]
+    """Each cell is the mean (and std) over the two seeds' runs: rgb / mask, then rgb-s1 / mask-s1."""
+    assert payload["config"]["train_seeds"] == [0, 1]
+    evals = {kind: [run_eval(roots, "stability_generalization", run)
+                    for run in (kind, f"{kind}-s1")] for kind in ("rgb", "mask")}
+    assert [json.loads((roots["runs"] / "stability_generalization-smoke" / run / "config.json")
+                       .read_text())["seed"] for run in ("rgb", "rgb-s1")] == [0, 1]
     groups = [r for r in payload["rows"] if r["label"] in SCENE_GROUPS]
-    assert groups and {r["label"] for r in groups} <= set(rgb)
+    assert groups and {r["label"] for r in groups} <= set(evals["rgb"][0]["accuracy_per_group"])
     for row in groups:
-        assert row["ours"]["RGB"] == pytest.approx(100 * rgb[row["label"]])
-        assert row["ours"]["mask"] == pytest.approx(100 * mask[row["label"]])
+        for kind, column in (("rgb", "RGB"), ("mask", "mask")):
+            accs = [100 * e["accuracy_per_group"][row["label"]] for e in evals[kind]]
+            assert row["ours"][column] == pytest.approx(sum(accs) / 2, abs=0.051)
+            assert row["spread"][column] == pytest.approx(abs(accs[0] - accs[1]) / 2, abs=0.051)
         assert row["paper"]["RGB"] == paper_value(PAPER_GENERAL, row["label"])
+        check_ceiling(row["ours"], row["label"], roots)
 
 
 def check_cam(payload: dict, roots: dict[str, Path]) -> None:

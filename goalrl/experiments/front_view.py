@@ -1,0 +1,94 @@
+"""The front-view ceiling: the best accuracy any reader of the front image can reach on a 3D group.
+
+The camera looks along depth (y). A 3D tower that falls only in depth, i.e. one that stands when
+pybullet locks every block to the image plane (``PyBulletBackend(planar_lock=True)``: no motion
+along y, rotation about y only), gives no in-plane cue of its fall. A reader that calls every such
+tower stable and reads every other tower right scores ``1 - depth_only / n`` on a split of ``n``
+scenes: an upper estimate of what a front camera allows (occlusions may leak some depth, so it is
+not a proof). 2D groups have no depth motion, so they have no such cap ('-').
+
+Each unstable scene is simulated once more from its record (``DIR/records/<id>.json``) with the
+dataset's own seconds and rate; results are cached in ``<runs>/front_view/<dataset>.json``, keyed
+by the sha256 of the dataset's index, so the recipes of one dataset share one pass.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from goalrl.core.io import atomic_write_text
+from goalrl.experiments.cells import run_cells
+from goalrl.towers.layout import config_from, index_path, read_index, read_metadata
+
+CACHE_FOLDER = "front_view"
+
+__all__ = ["ceiling_cell", "ceiling_percent", "front_view_ceilings"]
+
+
+@dataclass(frozen=True)
+class GroupCell:
+    """One group's unstable scenes of one dataset, to be simulated with the plane locked."""
+
+    data: str
+    group: str
+    scene_ids: tuple[str, ...]
+    n: int
+
+
+def front_view_ceilings(
+    data: Path, groups: Sequence[str], runs: Path, splits: Sequence[str] = ("test",),
+    workers: int = 1, executor: str = "local",
+) -> dict[str, dict[str, Any]]:
+    """Per 3D group of ``groups``: ``n``, ``unstable``, ``depth_only`` and ``ceiling`` (fraction)
+    on ``splits`` of ``data``; 2D groups are left out."""
+    cache = Path(runs) / CACHE_FOLDER / f"{Path(data).name}-{'-'.join(splits)}.json"
+    digest = hashlib.sha256(index_path(data).read_bytes()).hexdigest()
+    known = _read_cache(cache, digest)
+    rows = [r for r in read_index(data) if r["split"] in splits]
+    todo = [_cell(data, g, rows) for g in groups if "-3D-" in g and g not in known]
+    for cell, counted in zip(todo, run_cells(ceiling_cell, todo, workers=workers,
+                                             executor=executor), strict=True):
+        known[cell.group] = counted
+    atomic_write_text(cache, json.dumps({"index_sha256": digest, "groups": known}, indent=1,
+                                        sort_keys=True))
+    return {g: known[g] for g in groups if g in known}
+
+
+def _cell(data: Path, group: str, rows: list[dict[str, Any]]) -> GroupCell:
+    mine = [r for r in rows if r["group"] == group]
+    unstable = tuple(str(r["id"]) for r in mine if not r["stable"])
+    return GroupCell(str(data), group, unstable, len(mine))
+
+
+def _read_cache(path: Path, digest: str) -> dict[str, dict[str, Any]]:
+    if not path.is_file():
+        return {}
+    cached = json.loads(path.read_text())
+    return dict(cached["groups"]) if cached.get("index_sha256") == digest else {}
+
+
+def ceiling_cell(cell: GroupCell) -> dict[str, Any]:
+    """Simulate the cell's unstable scenes with the plane locked; count those that stand."""
+    from goalrl.backends import make_backend
+    from goalrl.scene import Scene
+    from goalrl.towers.layout import read_record
+
+    config = config_from(read_metadata(cell.data))
+    locked = make_backend("pybullet", planar_lock=True)  # 3D groups are pybullet's
+    depth_only = 0
+    for scene_id in cell.scene_ids:
+        scene = Scene.from_dict(read_record(cell.data, scene_id))
+        depth_only += bool(locked.check_stability(scene, seconds=config.seconds, hz=config.hz).stable)
+    return {"n": cell.n, "unstable": len(cell.scene_ids), "depth_only": depth_only,
+            "ceiling": round(1.0 - depth_only / cell.n, 4) if cell.n else None}
+
+
+def ceiling_percent(ceilings: dict[str, dict[str, Any]], group: str) -> float | None:
+    """The group's ceiling in percent (None for a 2D group or a group not measured)."""
+    ceiling = ceilings.get(group, {}).get("ceiling")
+    return None if ceiling is None else round(100.0 * ceiling, 1)
