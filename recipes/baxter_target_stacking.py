@@ -1,15 +1,18 @@
 """Recipe: trained GDQN target-stacking policies judged by grid, pymunk and pybullet envs and
 carried out by Baxter (pybullet, full physics); success rates side by side, gaps explained.
 
-For 2 and 3 blocks, one GDQN+DT policy (``--run-2`` / ``--run-3``, else trained here and reused
-when finished) is rolled greedily: K episodes per env backend (same seed, so the same targets and
-spawns), then E episodes one at a time (pybullet env, N = 1) whose moves Baxter executes; the
-robot's success = the env episode built the target AND Baxter's blocks ended within tau of it
-AND stood 2 s of physics. The paper has no robot numbers for target stacking: the reference
-column is its GDQN SR (2 blocks 0.72, 3 blocks 0.67). One episode per block count goes to
-``--record`` (rerun: block poses, joint angles, camera frames).
+For 2, 3 and 4 blocks, one policy per block count (``--run-N``, else trained here and reused
+when finished; by default GDQN+PL, our placement reward, the best variant of
+results/target_stacking.md; ``--reward`` picks another) is rolled greedily: K episodes per env
+backend (same seed, so the same targets and spawns), then E episodes one at a time (pybullet
+env, N = 1) whose moves Baxter executes on a 3 cm grid with a 2 mm side gap between neighbours
+(``goalrl.robot.stacking.SIDE_GAP``); the robot's success = the env episode built the target AND
+Baxter's blocks ended within tau of it AND stood 2 s of physics. The paper has no robot numbers
+for target stacking and no placement reward, so its column is '-'. One episode per block count
+(a 4-block build among them) goes to ``--record`` (rerun: block poses, joint angles, camera
+frames; ``goalrl replay`` reads it back).
 
-    python recipes/baxter_target_stacking.py --scale default
+    python recipes/baxter_target_stacking.py --scale default [--reward placement] [--blocks 2,3,4]
 """
 
 from __future__ import annotations
@@ -51,18 +54,19 @@ from goalrl.robot.recording import read_robot_recording, record_robot
 
 NAME = "baxter_target_stacking"
 BACKENDS = ("grid", "pymunk", "pybullet")
-PAPER_GDQN_SR = {2: 0.72, 3: 0.67}
+PAPER_GDQN_SR = {2: 0.72, 3: 0.67, 4: 0.17}  # the paper's GDQN (sparse reward), env only
+REWARD_NAMES = {"placement": "PL", "distance": "DT", "overlap": "OR", "sparse": ""}
 # scale -> (training steps per block count, env episodes per backend, Baxter episodes)
 SCALES: dict[str, tuple[dict[int, int], int, int]] = {
-    "smoke": ({2: 1_000, 3: 1_000}, 8, 1),
-    "default": ({2: 200_000, 3: 300_000}, 100, 20),
+    "smoke": ({2: 1_000, 3: 1_000, 4: 1_000}, 8, 1),
+    "default": ({2: 200_000, 3: 300_000, 4: 1_000_000}, 100, 40),
 }
 FRAME_EVERY = 4  # executed steps between camera frames
 
 
-def config_for(scale: str, blocks: int, seed: int) -> TrainConfig:
-    """The GDQN+DT run used when no ``--run-N`` is given (the paper's protocol, fewer steps)."""
-    cfg = TrainConfig(env="stacking", blocks=blocks, agent="gdqn", reward="distance",
+def config_for(scale: str, blocks: int, seed: int, reward: str = "placement") -> TrainConfig:
+    """The GDQN run (with ``reward``) used when no ``--run-N`` is given."""
+    cfg = TrainConfig(env="stacking", blocks=blocks, agent="gdqn", reward=reward,
                       steps=SCALES[scale][0][blocks], seed=seed)
     if scale == "smoke":
         return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
@@ -73,18 +77,25 @@ def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Pa
     """The run folder of each block count's policy: given (``--run-N``), finished, or trained
     now (the missing ones as cells: ``--workers`` processes or ``--executor ray`` tasks)."""
     given = {n: Path(getattr(args, f"run_{n}")) for n in blocks if getattr(args, f"run_{n}")}
-    cells = {n: RunCell(config_for(args.scale, n, args.seed), _run_folder(args, n))
+    cells = {n: RunCell(config_for(args.scale, n, args.seed, args.reward), _run_folder(args, n))
              for n in blocks if n not in given}
     for cell in cells.values():
         if finished_cell(cell) is None:
-            print(f"training {cell.cfg.blocks}-block GDQN+DT ({cell.cfg.steps} steps) -> {cell.out}")
+            print(f"training {cell.cfg.blocks}-block {variant(args.reward)} ({cell.cfg.steps} "
+                  f"steps) -> {cell.out}")
     note_run_code(run_cells(train_cell, list(cells.values()), workers=args.workers,
                             executor=args.executor, finished=finished_cell))
     return {n: given[n] if n in given else cells[n].out for n in blocks}
 
 
+def variant(reward: str) -> str:
+    """``GDQN+PL`` for the placement reward, ``GDQN`` for sparse, and so on."""
+    short = REWARD_NAMES.get(reward, reward)
+    return f"GDQN+{short}" if short else "GDQN"
+
+
 def _run_folder(args: argparse.Namespace, blocks: int) -> Path:
-    sub = f"gdqn_dt_{blocks}b"
+    sub = variant(args.reward).lower().replace("+", "_") + f"_{blocks}b"
     return args.runs / sub if args.scale == "default" else args.runs / args.scale / sub
 
 
@@ -127,12 +138,13 @@ def training_row(blocks: int, run: Path) -> Row | None:
     res = json.loads(path.read_text())
     ours, spread = summarize_run(str(run), res).sr_metrics()
     return Row(f"{blocks} blocks, the policy's training run ({len(res['history'])} test epochs)",
-               ours, {"SR": PAPER_GDQN_SR[blocks]}, spread)
+               ours, {"SR": None}, spread)
 
 
 def rows_for(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> list[Row]:
-    """SR per env backend, on Baxter's episodes in the env, and executed by Baxter."""
-    paper: dict[str, float | None] = {"SR": PAPER_GDQN_SR[blocks]}
+    """SR per env backend, on Baxter's episodes in the env, and executed by Baxter (the paper has
+    no number for any of them: '-')."""
+    paper: dict[str, float | None] = {"SR": None}
     rows = []
     for backend, outs in outcomes.items():
         sr, se = rate([o == "success" for o in outs])
@@ -194,24 +206,28 @@ def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
           f"{rows.get('robot/camera', 0)} frames); watch with `rerun {path}`")
 
 
-def notes_for(extra: dict[str, Any], scale: str) -> str:
-    lines = [f"Scale {scale}. Training-run rows: the test epochs of the policy's own training "
+def notes_for(extra: dict[str, Any], scale: str, reward: str) -> str:
+    paper = ", ".join(f"{n} blocks {sr}" for n, sr in PAPER_GDQN_SR.items())
+    lines = [f"Scale {scale}; policies {variant(reward)} ({reward} reward). Training-run rows: "
+             "the test epochs of the policy's own training "
              "run (one seed, so no spread); the policy rolled below is its best epoch's. Other "
              "rows: SR ± binomial standard error. Env rows: first episode of each of K "
              "batched envs (one seed, so every backend sees the same targets and spawns). Baxter "
              "rows: single episodes rolled in the pybullet env, executed on a 3 cm grid (the env's "
-             "5 cm cell is outside Baxter's verified workspace), success = env success AND every "
-             "block within tau (3 mm) of the target AND standing after 2 s of physics."]
+             "5 cm cell is outside Baxter's verified workspace) with each block 2 mm narrower "
+             "than its cells, so side-by-side neighbours stand 2 mm apart; success = env success "
+             "AND every block within tau (3 mm) of the target AND standing after 2 s of physics. "
+             "The paper has no robot number for target stacking and no placement reward ('-'); "
+             f"its env-only GDQN (sparse reward, 1M steps) SR is {paper}."]
     for n, s in extra.items():
         if not any(s["episodes_differing_from_grid"].values()):
             lines.append(f"{n}: the three backends judged every episode alike (no knife-edge "
                          "structure reached): the env gaps are the policy's, not the physics'.")
         if any(" during move " in lost for lost in s["env_successes_lost_by_robot"]):
             lines.append(f"{n}: a block disturbed while the next block moves in beside it is a "
-                         "flush neighbour (the grid leaves 0 mm between side-by-side blocks): "
-                         "sub-mm control error lets the held block (a 2000 N fixed grasp) "
-                         "penetrate it and pybullet pushes the free block out. The env cannot "
-                         "see this: its moving block moves without physics.")
+                         "neighbour: control error beyond the 2 mm side gap lets the held block "
+                         "(a 2000 N fixed grasp) penetrate it and pybullet pushes the free block "
+                         "out. The env cannot see this: its moving block moves without physics.")
         lines.append(f"{n}: outcomes {s['outcomes']}; episodes whose outcome differs from grid: "
                      f"{s['episodes_differing_from_grid']}; env successes Baxter lost: "
                      f"{len(s['env_successes_lost_by_robot'])} ("
@@ -223,13 +239,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = recipe_parser(__doc__.splitlines()[0], scales=tuple(SCALES), runs="runs/baxter", seeds=False)
     p.add_argument("--run-2", default=None, help="finished 2-block run folder (policy_best.pt)")
     p.add_argument("--run-3", default=None, help="finished 3-block run folder (policy_best.pt)")
-    p.add_argument("--blocks", default="2,3", help="comma-separated block counts (2, 3)")
+    p.add_argument("--run-4", default=None, help="finished 4-block run folder (policy_best.pt)")
+    p.add_argument("--reward", default="placement", choices=sorted(REWARD_NAMES),
+                   help="reward of the GDQN policies trained here (placement = GDQN+PL, ours)")
+    p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
     args = p.parse_args(argv)
     set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
     rows, extra, robot = [], {}, {}
     blocks = [int(b) for b in args.blocks.split(",")]
+    if unknown := [b for b in blocks if b not in SCALES[args.scale][0]]:
+        p.error(f"--blocks {args.blocks}: no policy steps for {unknown} blocks; choose from "
+                f"{', '.join(map(str, SCALES[args.scale][0]))}")
     runs = {n: str(run) for n, run in policy_runs(args, blocks).items()}
     for n in blocks:
         policy = load_policy(runs[n])
@@ -244,8 +266,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     record(Path(args.record), robot)
     write_results(NAME, rows, title="Target stacking: env backends vs Baxter-executed (SR)",
                   config={"scale": args.scale, "seed": args.seed, "runs": runs,
-                          "env_episodes": episodes, "robot_episodes": robot_eps},
-                  wall_time_s=time.perf_counter() - start, notes=notes_for(extra, args.scale),
+                          "reward": args.reward, "env_episodes": episodes,
+                          "robot_episodes": robot_eps},
+                  wall_time_s=time.perf_counter() - start,
+                  notes=notes_for(extra, args.scale, args.reward),
                   out_dir=args.results, extra=extra)
     return 0
 

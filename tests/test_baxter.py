@@ -88,6 +88,23 @@ def test_two_lying_blocks_stacked_centred_are_built_and_stand(tmp_path):
     assert rows["robot/camera"] == counts["frames"] > 0
 
 
+def test_side_by_side_blocks_keep_the_side_gap_and_stand():
+    """Two standing blocks in neighbouring columns: both reach the table, neither is pushed, and
+    the gap between them stays SIDE_GAP. Flush (side_gap=0), the second block pushes the first
+    0.9 mm (measured), which fails the 0.2 mm bound."""
+    with BaxterSim() as s:
+        plans = [BlockPlan("standing", path_from_moves((6, 4), ["down"] * 4)),
+                 BlockPlan("standing", path_from_moves((8, 4), ["left", "down", "down", "down",
+                                                               "down"]))]
+        r = execute_stacking_episode(s, plans)
+    assert r.built and r.stable, (r.errors, r.settle)
+    on_table = LAYOUT.block("standing", (6, 0)).center[2]
+    np.testing.assert_allclose(r.placed[:, 2], [on_table, on_table], atol=1e-3)
+    assert r.errors.max() < 2e-4, r.errors
+    gap = (r.final[1, 0] - r.final[0, 0]) - (LAYOUT.cell - LAYOUT.side_gap)
+    assert gap == pytest.approx(LAYOUT.side_gap, abs=2e-4)
+
+
 def test_overhanging_block_is_placed_but_falls():
     with BaxterSim() as s:
         plans = [BlockPlan("lying", path_from_moves((2, 2), ["down"] * 2)),
@@ -107,7 +124,8 @@ def test_env_positions_convert_to_the_same_blocks():
         ours = layout.block(plan.orientation, plan.path[-1])
         theirs = scene_of([(orient, row, col)], grid, cell=layout.cell).blocks[0]
         np.testing.assert_allclose(ours.center, theirs.center, atol=1e-12)
-        np.testing.assert_allclose(ours.size, theirs.size, atol=1e-12)
+        gap = np.array([layout.side_gap, 0.0, 0.0])
+        np.testing.assert_allclose(np.array(ours.size) + gap, theirs.size, atol=1e-12)
     assert plan_from_env(LYING, [(7, 3)], grid).path == ((3, 0),)
 
 

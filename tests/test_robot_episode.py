@@ -104,13 +104,17 @@ def test_recipe_smoke(tmp_path: Path):
             "--results", str(tmp_path / "res"), "--record", str(tmp_path / "ep.rrd")]
     assert recipe.main(argv) == 0
     res = json.loads((tmp_path / "res" / "baxter_target_stacking.json").read_text())
-    assert len(res["rows"]) == 6 and all(r["paper"]["SR"] == 0.72 for r in res["rows"])
+    assert len(res["rows"]) == 6 and all(r["paper"]["SR"] is None for r in res["rows"])  # no robot
+    assert res["config"]["reward"] == "placement"  # the best variant, GDQN+PL
+    assert (tmp_path / "runs" / "smoke" / "gdqn_pl_2b" / "results.json").is_file()
     assert res["rows"][0]["label"] == "2 blocks, the policy's training run (5 test epochs)"
     assert set(res["rows"][0]["ours"]) == {"SR", "final SR", "last-10 SR"}
     assert res["rows"][-1]["label"] == "2 blocks, Baxter-executed (1 ep.)"
     executed = [e for e in res["extra"]["2 blocks"]["robot_episodes"] if e["errors_mm"]]
     if executed:  # the smoke policy released a block: Baxter placed it and it was recorded
         assert read_robot_recording(tmp_path / "ep.rrd")["robot/joints/right_s0"] > 0
+    with pytest.raises(SystemExit):
+        recipe.main([*argv[:2], "--blocks", "5", *argv[4:]])  # no policy steps for 5 blocks
 
 
 def test_expert_episode_has_no_disturbance(episode):

@@ -4,7 +4,10 @@ Grid: the envs' grid (goalrl.envs.blocks: block extents ``BLOCK_ROWS`` / ``BLOCK
 ``BLOCK_DEPTH_CELLS``, orientations ``LYING`` / ``STANDING`` named by ``ORIENT_NAMES``) laid out as a
 vertical plane of ``columns`` x ``rows`` square cells of side ``cell`` m standing on the table in the
 work plane y = 0 in front of the robot, centred on x = 0. The robot's cells are 3 cm (``CELL``), not
-the env's 5 cm, so the whole grid lies within the right arm's verified reach.
+the env's 5 cm, so the whole grid lies within the right arm's verified reach. Each block is
+``side_gap`` (``SIDE_GAP``, 2 mm) narrower in x than its cells, centred on them, so blocks the env
+puts side by side stand that far apart: flush, a sub-mm control error of the held block would push
+its neighbour, and the descent would stop at once on the side contact.
 
 The robot counts rows from the table up: a robot cell is ``(col, row)`` with col 0 the left-most
 column (smallest x) and row 0 the lowest row, naming the lower-left cell of the block. The envs
@@ -48,6 +51,7 @@ from goalrl.scene import Block, Scene
 CELL = 0.03  # m: one robot grid cell = one block height (the env's CELL_SIZE is out of reach)
 COLUMNS = 15  # cells across (x); 0.45 m at CELL, all within the right arm's reach
 ROWS = 10  # cells up (z); 0.30 m at CELL
+SIDE_GAP = 0.002  # m: each block is this much narrower in x than its cells (neighbours stand apart)
 MOVES = {"left": (-1, 0), "right": (1, 0), "down": (0, -1)}  # (d col, d row) in robot cells
 CLEARANCE = 0.02  # m: travel height above the grid's top when approaching a spawn cell
 PARK_HEIGHT = 0.1  # m: where the arm waits above the grid during the final check
@@ -66,6 +70,7 @@ class StackingLayout:
     cell: float = CELL
     columns: int = COLUMNS
     rows: int = ROWS
+    side_gap: float = SIDE_GAP
 
     @property
     def grid_size(self) -> tuple[int, int]:
@@ -87,14 +92,15 @@ class StackingLayout:
     def block(self, orientation: str, cell: tuple[int, int]) -> Block:
         """The pybullet block of ``orientation`` whose lower-left cell is ``cell``.
 
-        Equal to ``goalrl.envs.blocks.scene_of`` of ``placement(...)`` up to float rounding (a
-        test checks it); the sum is kept in this order so executed episodes stay bit for bit.
+        Its centre is that of ``goalrl.envs.blocks.scene_of`` of ``placement(...)`` up to float
+        rounding, and its size that block's less ``side_gap`` in x (a test checks both).
         """
         orient = orient_code(orientation)
         w, h = BLOCK_COLS[orient], BLOCK_ROWS[orient]
         col, row = cell
         center = (self.origin_x + (col + w / 2) * self.cell, 0.0, (row + h / 2) * self.cell)
-        return Block(center=center, size=(w * self.cell, BLOCK_DEPTH_CELLS * self.cell, h * self.cell))
+        size = (w * self.cell - self.side_gap, BLOCK_DEPTH_CELLS * self.cell, h * self.cell)
+        return Block(center=center, size=size)
 
     def check(self, orientation: str, cell: tuple[int, int]) -> None:
         """Raise ValueError when the block at ``cell`` leaves the grid (the envs' rule)."""
@@ -152,10 +158,11 @@ def path_from_moves(start: tuple[int, int], moves: Sequence[str]) -> tuple[tuple
     return tuple(cells)
 
 
-def layout_for_grid(grid_size: tuple[int, int], cell: float = CELL) -> StackingLayout:
+def layout_for_grid(grid_size: tuple[int, int], cell: float = CELL,
+                    side_gap: float = SIDE_GAP) -> StackingLayout:
     """The layout of an env grid of ``grid_size`` = (H, W) cells (goalrl.envs convention)."""
     h, w = grid_size
-    return StackingLayout(cell=cell, columns=w, rows=h)
+    return StackingLayout(cell=cell, columns=w, rows=h, side_gap=side_gap)
 
 
 def plan_from_env(orient: int, path: Sequence[tuple[int, int]],
