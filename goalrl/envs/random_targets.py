@@ -1,0 +1,167 @@
+"""Targets never seen in training (ours, beyond the paper): seeded random structures, split by hash.
+
+The paper trains and tests target stacking on one small pool, so a score on it cannot tell a
+policy that builds what it is shown from one that has memorised a few structures. Here a seeded
+generator draws standing, buildable n-block structures and splits them into a train and a
+held-out set by a hash of the structure's grid, so no held-out structure is ever a training
+target, whatever its building order.
+
+A structure is drawn block by block: an orientation (lying with probability ``P_LYING``) and a
+column uniform over the grid; the block drops straight down from the top to its first contact (the
+env releases a block at its first vertical contact), and the draw is kept when every prefix stands
+(the analytic ``grid`` backend), the grid can spawn every block above the part built so far
+(``Target.rows_needed``) and the structure is new. It is a ``Target`` with ``left`` = its left-most
+column, so targets are not centred. Split: the first byte of sha256(grid bytes) below
+``HELD_OUT_SHARE`` x 256 is held out.
+
+The env is ``stacking-unseen`` (registered in ``goalrl.envs.registry.ENVS`` on import): the
+stacking env on ``random_pool(n_blocks, split)``; ``TrainConfig(env="stacking-unseen",
+extra={"split": "train"})`` trains on the train set, and the same policy rolled with
+``split="test"`` meets only held-out structures (``recipes/target_stacking_unseen.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from goalrl.envs.blocks import BLOCK_COLS, BLOCK_ROWS, LYING, STANDING, Placement, paint, scene_of
+from goalrl.envs.registry import ENVS, EnvSpec, Schedule
+from goalrl.envs.stacking import TargetStackingEnv
+from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target
+
+P_LYING = 0.7  # probability of a lying block (standing ones fit only low in the 8-row grid)
+HELD_OUT_SHARE = 0.2  # of the distinct structures
+STRUCTURES = {2: 150, 3: 600, 4: 800}  # distinct structures drawn per block count (default)
+MAX_DRAWS_PER_STRUCTURE = 50  # draws at most per structure kept, before giving up
+SPLITS = ("train", "test")
+DEFAULT_SEED = 0
+
+__all__ = ["HELD_OUT_SHARE", "SPLITS", "UnseenTargetStackingEnv", "goal_free_bound",
+           "make_unseen_env", "random_pool", "random_structures", "split_of_grid"]
+
+
+def split_of_grid(grid: np.ndarray) -> str:
+    """``"test"`` (held out) or ``"train"``, from sha256 of the structure's uint8 occupancy grid."""
+    first = hashlib.sha256(np.ascontiguousarray(grid, dtype=np.uint8).tobytes()).digest()[0]
+    return "test" if first < HELD_OUT_SHARE * 256 else "train"
+
+
+@functools.lru_cache(maxsize=16)
+def random_structures(n_blocks: int, count: int, seed: int = DEFAULT_SEED,
+                      grid_size: tuple[int, int] = DEFAULT_GRID_SIZE) -> tuple[Target, ...]:
+    """``count`` distinct standing, buildable structures of ``n_blocks`` blocks (seeded, cached)."""
+    from goalrl.backends import make_backend
+
+    if n_blocks < 1 or count < 1:
+        raise ValueError(f"need n_blocks >= 1 and count >= 1, got {n_blocks} and {count}")
+    rng = np.random.default_rng([seed, n_blocks, count])
+    backend, seen, out = make_backend("grid"), set(), []
+    for _ in range(count * MAX_DRAWS_PER_STRUCTURE):
+        placements = _draw(n_blocks, rng, grid_size)
+        if placements is None:
+            continue
+        grid = paint(placements, grid_size)
+        key = grid.tobytes() + bytes(p[0] for p in placements)
+        if key in seen:
+            continue
+        seen.add(key)
+        target = _target(placements, grid, grid_size)
+        if target.rows_needed() > grid_size[0] or not _stands(placements, grid_size, backend):
+            continue
+        out.append(target)
+        if len(out) == count:
+            return tuple(out)
+    raise ValueError(f"only {len(out)} distinct {n_blocks}-block structures in "
+                     f"{count * MAX_DRAWS_PER_STRUCTURE} draws; ask for fewer than {count}")
+
+
+def random_pool(n_blocks: int, split: str, seed: int = DEFAULT_SEED,
+                count: int | None = None) -> tuple[Target, ...]:
+    """The ``split`` ("train" | "test") targets of the seeded random structures of ``n_blocks``."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; choose train or test")
+    if count is None and n_blocks not in STRUCTURES:
+        raise ValueError(f"no default structure count for {n_blocks} blocks; choose one of "
+                         f"{', '.join(map(str, STRUCTURES))} or pass count")
+    structures = random_structures(n_blocks, count or STRUCTURES[n_blocks], seed)
+    return tuple(t for t in structures
+                 if split_of_grid(t.grid(DEFAULT_GRID_SIZE)) == split)
+
+
+def goal_free_bound(pool: Sequence[Target]) -> float:
+    """An upper bound on a goal-free policy's success rate over ``pool``.
+
+    A goal-free policy's placements depend only on the orientations spawned so far
+    (``goalrl.envs.ceiling``), so for each orientation sequence it builds one structure: at most
+    one target per distinct sequence. The exhaustive ``goal_free_ceiling`` is exact but searches
+    far too many plans for pools of hundreds of targets.
+    """
+    return len({t.orientations for t in pool}) / len(pool)
+
+
+def _draw(n_blocks: int, rng: np.random.Generator,
+          grid_size: tuple[int, int]) -> list[Placement] | None:
+    """Drop ``n_blocks`` blocks at random columns; None when one does not fit."""
+    h, w = grid_size
+    placements: list[Placement] = []
+    for _ in range(n_blocks):
+        orient = LYING if rng.random() < P_LYING else STANDING
+        col = int(rng.integers(0, w - BLOCK_COLS[orient] + 1))
+        grid = paint(placements, grid_size)
+        filled = np.nonzero(grid[:, col:col + BLOCK_COLS[orient]].any(axis=1))[0]
+        below = int(filled.min()) if filled.size else h
+        row = below - BLOCK_ROWS[orient]
+        if row < 0:
+            return None
+        placements.append((orient, row, col))
+    return placements
+
+
+def _stands(placements: list[Placement], grid_size: tuple[int, int], backend: Any) -> bool:
+    """Every prefix stands (the analytic check of ``backend``)."""
+    for k in range(1, len(placements) + 1):
+        if not backend.check_stability(scene_of(placements[:k], grid_size)).stable:
+            return False
+    return True
+
+
+def _target(placements: list[Placement], grid: np.ndarray, grid_size: tuple[int, int]) -> Target:
+    h = grid_size[0]
+    left = min(col for _, _, col in placements)
+    blocks = tuple((o, col - left, h - row - BLOCK_ROWS[o]) for o, row, col in placements)
+    digest = hashlib.sha256(grid.tobytes() + bytes(o for o, _, _ in blocks)).hexdigest()[:10]
+    return Target(f"r{len(blocks)}-{digest}", blocks, left=left)
+
+
+class UnseenTargetStackingEnv(TargetStackingEnv):
+    """The stacking env whose targets are ``random_pool(n_blocks, split, target_seed)``."""
+
+    def __init__(self, *, n_blocks: int = 3, split: str = "train", target_seed: int = DEFAULT_SEED,
+                 **kwargs: Any) -> None:
+        pool = random_pool(n_blocks, split, target_seed)  # checks the split first
+        super().__init__(n_blocks=n_blocks, **kwargs)
+        self.pool, self.pool_version, self.split = pool, f"random-{split}", split
+        self._build_pool_tensors()
+        self._init_state()
+
+
+def make_unseen_env(*, extra: dict[str, Any] | None = None, **kwargs: Any) -> UnseenTargetStackingEnv:
+    """The registered factory: ``extra["split"]`` (default train) and ``extra["target_seed"]``
+    (default 0) from the ``TrainConfig``; every other keyword goes to the stacking env."""
+    extra = extra or {}
+    return UnseenTargetStackingEnv(split=extra.get("split", "train"),
+                                   target_seed=int(extra.get("target_seed", DEFAULT_SEED)), **kwargs)
+
+
+ENVS.register("stacking-unseen", EnvSpec(
+    make_unseen_env, lambda cfg: Schedule(10_000, 1_000, 200_000),
+    options={"blocks": "n_blocks", "backend": "backend", "reward": "reward",
+             "max_episode_steps": "max_steps", "extra": "extra"},
+    updates_per_batch=16, rewards=("sparse", "overlap", "distance", "placement"),
+    label=lambda cfg: f"{cfg.blocks} blocks, {cfg.extra.get('split', 'train')} structures",
+))
