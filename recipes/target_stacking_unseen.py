@@ -5,7 +5,8 @@ seeded random structures of ``goalrl.envs.random_targets`` (env ``stacking-unsee
 standing, buildable structures, ``left`` anywhere) and is then rolled greedily on K episodes of
 the held-out split, whose structures (split by a hash of their grid) no policy ever saw, and on K
 episodes of its own train split for comparison. Variants: GDQN+PL (goal-parameterized, our
-placement reward), GDQN+DT (the paper's best shaping) and DQN+PL (goal-free: it cannot know which
+placement reward), GDQN+DT (the paper's best shaping), GDQN+DT+HER (hindsight goals: every
+structure the agent happens to build becomes a goal) and DQN+PL (goal-free: it cannot know which
 structure is asked, so it is bounded by the goal-free bound row). The training run's own
 best-epoch SR (the paper's metric, on train structures) is shown beside.
 
@@ -32,8 +33,8 @@ from goalrl.experiments.runs import SeedSummary, run_dir, run_grid
 from goalrl.robot.episode import first_outcomes
 
 NAME = "target_stacking_unseen"
-VARIANTS = {"gdqn+pl": ("gdqn", "placement"), "gdqn+dt": ("gdqn", "distance"),
-            "dqn+pl": ("dqn", "placement")}
+VARIANTS = {"gdqn+pl": ("gdqn", "placement", False), "gdqn+dt": ("gdqn", "distance", False),
+            "gdqn+dt+her": ("gdqn", "distance", True), "dqn+pl": ("dqn", "placement", False)}
 # scale -> (training steps per run, greedy episodes per split)
 SCALES = {"smoke": (1_000, 8), "default": (1_000_000, 300)}
 EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
@@ -41,8 +42,8 @@ EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
 
 def config_for(scale: str, variant: str, blocks: int) -> TrainConfig:
     """One cell: the variant trained on the train structures of ``blocks`` blocks."""
-    agent, reward = VARIANTS[variant]
-    cfg = TrainConfig(env="stacking-unseen", blocks=blocks, agent=agent, reward=reward,
+    agent, reward, her = VARIANTS[variant]
+    cfg = TrainConfig(env="stacking-unseen", blocks=blocks, agent=agent, reward=reward, her=her,
                       steps=SCALES[scale][0], extra={"split": "train"})
     if scale == "smoke":
         return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
