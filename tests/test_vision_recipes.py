@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -29,6 +30,7 @@ RECIPES = {
     "stability_cross_group": 2,
     "stability_generalization": 17,
     "stability_cam": 4,
+    "stability_natural_rate": 17,  # after the generalization and intra-group recipes: reads their runs
 }
 EXTRA_ARGS = {"stability_generalization": ("--train-seeds", "0,1")}  # a spread over two seeds
 
@@ -137,8 +139,26 @@ def check_cam(payload: dict, roots: dict[str, Path]) -> None:
         assert min(im.size) >= 100
 
 
+def check_natural_rate(payload: dict, roots: dict[str, Path]) -> None:
+    """The 0.5-threshold cells equal the generalization runs' eval_natural.json (another code path);
+    the priors are the training dataset's summary.json, not the test labels."""
+    summary = json.loads((Path(payload["config"]["data"]) / "summary.json").read_text())["groups"]
+    assert payload["config"]["priors"] == {g: s["natural_stable_rate"] for g, s in summary.items()}
+    evals = [run_eval(roots, "stability_generalization", run, "eval_natural.json")
+             for run in ("rgb", "rgb-s1")]
+    for row in payload["rows"][:-1]:
+        accs = [100 * e["accuracy_per_group"][row["label"]] for e in evals]
+        assert row["ours"]["natural"] == pytest.approx(sum(accs) / 2, abs=0.051)
+        assert row["ours"]["prior (train data)"] == pytest.approx(
+            100 * summary[row["label"]]["natural_stable_rate"], abs=0.051)
+        assert 0.0 <= row["ours"]["natural, prior-corrected"] <= 100.0
+        assert row["paper"]["natural"] == paper_value(PAPER_GENERAL, row["label"])
+    assert payload["rows"][-1]["label"] == "mean of groups"
+
+
 CHECKS = {"stability_intra_group": check_intra, "stability_cross_group": check_cross,
-          "stability_generalization": check_generalization, "stability_cam": check_cam}
+          "stability_generalization": check_generalization, "stability_cam": check_cam,
+          "stability_natural_rate": check_natural_rate}
 
 
 def test_reuse_gives_the_same_table_without_training(roots: dict[str, Path], load_recipe) -> None:
@@ -181,3 +201,12 @@ def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path, lo
     assert sorted(payload["config"]["scenes_found"]) == sorted(PLACEMENT_GROUPS)
     assert payload["config"]["per_group"] == 4
     assert (tmp_path / "results" / "single_block_stacking_scene0.png").stat().st_size > 1000
+
+
+def test_prior_correction_moves_the_threshold_to_one_minus_the_prior(load_recipe) -> None:
+    recipe = load_recipe("stability_natural_rate")
+    probs, labels = np.array([0.3, 0.6, 0.05]), np.array([1, 1, 0])
+    assert recipe.accuracies(probs, labels, 0.9) == pytest.approx((2 / 3, 1.0))  # 0.5, then 0.1
+    assert recipe.accuracies(probs, labels, 0.5) == pytest.approx((2 / 3, 2 / 3))  # 50 %: no change
+    assert recipe.accuracies(np.array([0.2, 0.8]), np.array([1, 1]), 0.9)[1] == 1.0
+    assert recipe.accuracies(np.array([0.2, 0.8]), np.array([0, 0]), 0.1) == (0.5, 1.0)  # t = 0.9
