@@ -7,8 +7,9 @@ the held-out split, whose structures (split by a hash of their grid) no policy e
 episodes of its own train split for comparison. Variants: GDQN+PL (goal-parameterized, our
 placement reward), GDQN+DT (the paper's best shaping), GDQN+DT+HER (hindsight goals: every
 structure the agent happens to build becomes a goal) and DQN+PL (goal-free: it cannot know which
-structure is asked, so it is bounded by the goal-free bound row). The training run's own
-best-epoch SR (the paper's metric, on train structures) is shown beside.
+structure is asked, so it is bounded by the goal-free bound row); GDQN+PL+3X trains 3 times as
+many steps. The training run's own best-epoch SR (the paper's metric, on train structures) is
+shown beside.
 
     python recipes/target_stacking_unseen.py --scale default [--blocks 3,4] [--variants gdqn+pl,dqn+pl]
         [--seeds 1] [--workers 2]
@@ -33,8 +34,10 @@ from goalrl.experiments.runs import SeedSummary, run_dir, run_grid
 from goalrl.robot.episode import first_outcomes
 
 NAME = "target_stacking_unseen"
-VARIANTS = {"gdqn+pl": ("gdqn", "placement", False), "gdqn+dt": ("gdqn", "distance", False),
-            "gdqn+dt+her": ("gdqn", "distance", True), "dqn+pl": ("dqn", "placement", False)}
+# variant -> (agent, reward, HER, training steps as a multiple of the scale's)
+VARIANTS = {"gdqn+pl": ("gdqn", "placement", False, 1), "gdqn+pl+3x": ("gdqn", "placement", False, 3),
+            "gdqn+dt": ("gdqn", "distance", False, 1), "gdqn+dt+her": ("gdqn", "distance", True, 1),
+            "dqn+pl": ("dqn", "placement", False, 1)}
 # scale -> (training steps per run, greedy episodes per split)
 SCALES = {"smoke": (1_000, 8), "default": (1_000_000, 300)}
 EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
@@ -42,9 +45,9 @@ EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
 
 def config_for(scale: str, variant: str, blocks: int) -> TrainConfig:
     """One cell: the variant trained on the train structures of ``blocks`` blocks."""
-    agent, reward, her = VARIANTS[variant]
+    agent, reward, her, times = VARIANTS[variant]
     cfg = TrainConfig(env="stacking-unseen", blocks=blocks, agent=agent, reward=reward, her=her,
-                      steps=SCALES[scale][0], extra={"split": "train"})
+                      steps=times * SCALES[scale][0], extra={"split": "train"})
     if scale == "smoke":
         return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
     return cfg
@@ -121,7 +124,8 @@ def _notes(scale: str, sizes: dict, missing: list[str]) -> str:
     steps, episodes = SCALES[scale]
     pools = "; ".join(f"{n} blocks: {s['train']} train / {s['test']} held-out structures"
                       for n, s in sizes.items())
-    text = (f"Scale {scale}: {steps} training steps per run on the train structures (grid backend, "
+    text = (f"Scale {scale}: {steps} training steps per run ({3 * steps} for +3X) on the train "
+            "structures (grid backend, "
             "the stacking env's defaults: 64 envs, 16 updates per batch, vanilla DQN target); "
             f"{pools} (about {HELD_OUT_SHARE:.0%} held out by a hash of each structure's grid, "
             "goalrl.envs.random_targets). 'held-out SR' / 'train SR': the run's best-epoch policy "
