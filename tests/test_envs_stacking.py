@@ -333,3 +333,20 @@ def _event_rewards(reward: str) -> dict[str, float]:
 def test_reward_of_every_event(reward: str) -> None:
     i = REWARD_NAMES.index(reward)
     assert _event_rewards(reward) == {event: float(r[i]) for event, r in EVENT_REWARDS.items()}
+
+
+def test_partial_resets_rebuild_the_grids_and_leave_handed_out_tensors_alone() -> None:
+    """Partial resets copy the grids of the envs they keep from the last TensorDict: every grid
+    still equals the background plus the moving block, and no TensorDict handed out changes."""
+    env = TargetStackingEnv(n_blocks=3, batch_size=[64], seed=2)
+    gen = torch.Generator().manual_seed(0)
+    td, handed = env.reset(), []
+    for i in range(60):
+        action = torch.randint(0, 3, (64,), generator=gen) if i % 2 else env.expert_action()
+        res, td = env.step_and_maybe_reset(td.set("action", action))
+        handed.append((res, res.clone()))
+        moving = torch.zeros(64, 8 * 12, dtype=torch.uint8)
+        moving.scatter_(1, env.cells, env.active.to(torch.uint8).unsqueeze(1).expand(-1, 5))
+        assert torch.equal(td["observation"].flatten(1), env.background + moving)
+        assert td["achieved_goal"].data_ptr() == td["observation"].data_ptr()  # one grid, two keys
+    assert all((kept == copy).all() for kept, copy in handed)

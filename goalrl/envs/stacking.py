@@ -47,6 +47,21 @@ PACK_BITS = 3
 PACK = 1 << PACK_BITS  # > cells of a block: packs (distance, in-target) sums into one int64
 
 
+def _expand_cells(mask: torch.Tensor) -> torch.Tensor:
+    """uint8 [N, 5]: ``mask`` bool [N] repeated over a block's cells (a scatter_add_ source)."""
+    return mask.to(torch.uint8).unsqueeze(1).expand(-1, BLOCK_LENGTH_CELLS)
+
+
+def _copy_rows(dst: torch.Tensor, rows: torch.Tensor, src: torch.Tensor, inplace: bool = False) -> torch.Tensor:
+    """``dst.index_copy(0, rows, src)`` of uint8 grids [N, C] (``index_copy_`` when ``inplace``),
+    moving rows as int64 words where C allows (several times faster than byte by byte)."""
+    if dst.shape[1] % 8 == 0:
+        words = dst.view(torch.int64)
+        out = (words.index_copy_ if inplace else words.index_copy)(0, rows, src.view(torch.int64))
+        return out.view(torch.uint8)
+    return (dst.index_copy_ if inplace else dst.index_copy)(0, rows, src)
+
+
 class TargetStackingEnv(GoalEnvBase):
     """Batched target stacking on a grid map; stability by ``backend`` on every release.
 
@@ -62,6 +77,8 @@ class TargetStackingEnv(GoalEnvBase):
         check_kwargs: passed to ``check_stability`` (seconds, hz, tau, early_exit).
         targets: names of the pool targets to draw from (default: the whole pool).
         pool: target pool version (``goalrl.envs.targets.POOLS``): "v1" (default) or "v0".
+        pool_targets: the targets themselves (a custom pool, e.g. ``goalrl.envs.random_targets``);
+            replaces the versioned pool.
 
     Keys (N envs): observation / achieved_goal (state: placed + moving block), desired_goal
     (target), outcome (the state as the action left it, before the env spawns the next block):
@@ -84,10 +101,12 @@ class TargetStackingEnv(GoalEnvBase):
         check_kwargs: dict[str, Any] | None = None,
         targets: Sequence[str] | None = None,
         pool: str = DEFAULT_POOL,
+        pool_targets: Sequence[Target] | None = None,
     ) -> None:
         self.reward_name = check_env_reward("stacking", reward)
         self.pool_version = pool
-        self.pool: tuple[Target, ...] = select_targets(target_pool(n_blocks, pool), targets)
+        own = target_pool(n_blocks, pool) if pool_targets is None else tuple(pool_targets)
+        self.pool: tuple[Target, ...] = select_targets(own, targets)
         super().__init__(batch_size, seed)
         self.n_blocks, self.grid_size = n_blocks, (int(grid_size[0]), int(grid_size[1]))
         self.max_steps = int(max_steps) if max_steps is not None else n_blocks * sum(self.grid_size)
@@ -128,6 +147,9 @@ class TargetStackingEnv(GoalEnvBase):
         self.codes = torch.zeros(n, self.n_blocks, dtype=torch.int64)  # placed block codes
         self.placed, self.target, self.steps = zeros(), zeros(), zeros()
         self.orient, self.row, self.col = zeros(), zeros(), zeros()  # the moving block
+        # ... and its orientation's extent and cell offsets, looked up once per spawn
+        self.block_h, self.block_w = zeros(), zeros()
+        self.block_offsets = torch.zeros(n, BLOCK_LENGTH_CELLS, dtype=torch.int64)
         self.active = zeros(torch.bool)  # a moving block exists
         self.cells = torch.zeros(n, BLOCK_LENGTH_CELLS, dtype=torch.int64)  # its flat cells
         # |background AND target| and d(background) (Manhattan), kept incrementally
@@ -138,6 +160,7 @@ class TargetStackingEnv(GoalEnvBase):
         self.size = torch.ones(n)  # target cells per env, float32
         self.placement = torch.zeros(n, dtype=torch.int64)  # this step's release score (+1/-1/0)
         self.spawned = zeros(torch.bool)  # the moving block was spawned on the last step
+        self._last_grids: tuple[torch.Tensor, torch.Tensor] | None = None  # the last (state, outcome)
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -155,18 +178,25 @@ class TargetStackingEnv(GoalEnvBase):
         false = torch.zeros(self.n_envs, dtype=torch.bool)
         # envs not reset keep their last outcome (``maybe_reset`` relies on unchanged entries)
         kept = self.spawned.index_fill(0, idx, False)
-        return self._observe(false, false, false, kept)
+        partial = len(idx) < self.n_envs and self._last_grids is not None
+        return self._observe(false, false, false, kept, rows=idx if partial else None)
 
     def _spawn(self, idx: torch.Tensor) -> torch.Tensor:
         """Spawn the next target block in the top rows of envs ``idx`` (int64 [K]); bool [N]: blocked."""
         k = self.placed.index_select(0, idx).clamp(max=self.n_blocks - 1)
         orient = self.pool_placements[self.target.index_select(0, idx), k, 0]
+        width, offsets = BLOCK_W.index_select(0, orient), self._offsets.index_select(0, orient)
         self.orient.index_copy_(0, idx, orient)
+        self.block_h.index_copy_(0, idx, BLOCK_H.index_select(0, orient))
+        self.block_w.index_copy_(0, idx, width)
+        self.block_offsets.index_copy_(0, idx, offsets)
         self.row.index_fill_(0, idx, 0)
-        self.col.index_copy_(0, idx, self.randint(self.grid_size[1] - BLOCK_W[orient] + 1, len(idx)))
-        self.cells.index_copy_(0, idx, self._cells(self.row, self.col).index_select(0, idx))
+        col = self.randint(self.grid_size[1] - width + 1, len(idx))
+        self.col.index_copy_(0, idx, col)
+        cells = self._cells(torch.zeros_like(col), col, offsets)
+        self.cells.index_copy_(0, idx, cells)
         blocked = torch.zeros(self.n_envs, dtype=torch.bool)
-        blocked[idx] = self._overlaps(self.cells).index_select(0, idx)
+        blocked[idx] = self.background.index_select(0, idx).gather(1, cells).amax(dim=1) > 0
         self.active.index_fill_(0, idx, True)
         self.active &= ~blocked
         return blocked
@@ -193,16 +223,17 @@ class TargetStackingEnv(GoalEnvBase):
 
     def _outside(self, row: torch.Tensor, col: torch.Tensor) -> torch.Tensor:
         h, w = self.grid_size
-        return (col < 0) | (col + BLOCK_W[self.orient] > w) | (row + BLOCK_H[self.orient] > h)
+        return (col < 0) | (col + self.block_w > w) | (row + self.block_h > h)
 
-    def _cells(self, row: torch.Tensor, col: torch.Tensor) -> torch.Tensor:
-        """Flat indices int64 [N, 5] of the cells of blocks at (row, col) with ``self.orient``.
+    def _cells(self, row: torch.Tensor, col: torch.Tensor, offsets: torch.Tensor | None = None) -> torch.Tensor:
+        """Flat indices int64 [K, 5] of the cells of blocks at (row, col) (int64 [K]) with cell
+        ``offsets`` [K, 5] (default: the moving blocks', K = N).
 
         Clamped into the grid; callers rule out blocks outside the grid separately.
         """
         base = (row * self.grid_size[1] + col).unsqueeze(1)
         cells = self.grid_size[0] * self.grid_size[1]
-        return (base + self._offsets[self.orient]).clamp_(0, cells - 1)
+        return (base + (self.block_offsets if offsets is None else offsets)).clamp_(0, cells - 1)
 
     def _overlaps(self, cells: torch.Tensor) -> torch.Tensor:
         return self.background.gather(1, cells).amax(dim=1) > 0
@@ -210,16 +241,21 @@ class TargetStackingEnv(GoalEnvBase):
     def _supported(self) -> torch.Tensor:
         """bool [N]: the moving block rests on the ground or on a placed block."""
         h, w = self.grid_size
-        ground = self.row + BLOCK_H[self.orient] >= h
+        ground = self.row + self.block_h >= h
         # one row down: the cells right below the block, plus (standing) its own cells, which
         # are never in the background
         below = (self.cells + w).clamp_(max=h * w - 1)
         return ground | self._overlaps(below)
 
-    def _target_sums(self, cells: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """int64 [N] (target cells, summed distance map) under ``cells`` [N, 5], zero off ``mask``."""
-        flat = (self.target * self.background.shape[1]).unsqueeze(1) + cells
-        packed = torch.take(self._packed, flat).sum(dim=1) * mask.long()
+    def _target_sums(
+        self, cells: torch.Tensor, mask: torch.Tensor | None = None, rows: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """int64 [K] (target cells, summed distance map) under ``cells`` [K, 5] of the envs ``rows``
+        (int64 [K]; default all N), zero off ``mask`` (bool [K]; default none)."""
+        target = self.target if rows is None else self.target.index_select(0, rows)
+        flat = (target * self.background.shape[1]).unsqueeze(1) + cells
+        packed = torch.take(self._packed, flat).sum(dim=1)
+        packed = packed if mask is None else packed * mask.long()
         return packed & (PACK - 1), packed >> PACK_BITS
 
     def _release(self, release: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -231,17 +267,21 @@ class TargetStackingEnv(GoalEnvBase):
             return none, none, none, none
         h, w = self.grid_size
         codes = self.codes.index_select(0, idx)
-        code = 1 + self.orient * h * w + self.row * w + self.col
-        codes.scatter_(1, self.placed.index_select(0, idx).unsqueeze(1), code.index_select(0, idx).unsqueeze(1))
+        code = 1 + self.orient.index_select(0, idx) * h * w + self.row.index_select(0, idx) * w
+        codes.scatter_(1, self.placed.index_select(0, idx).unsqueeze(1), (code + self.col.index_select(0, idx)).unsqueeze(1))
         ok = self.stability.stable(codes)
-        stands = none.index_fill(0, idx[ok], True)
-        self.codes.index_copy_(0, idx[ok], codes[ok])
-        self.background.scatter_add_(1, self.cells, stands.to(torch.uint8).unsqueeze(1).expand(-1, 5))
-        overlap, distance = self._target_sums(self.cells, stands)
+        put = idx[ok]  # envs whose released block stands
+        stands = none.index_fill(0, put, True)
+        self.codes.index_copy_(0, put, codes[ok])
+        cells = self.cells.index_select(0, put)
+        ones = torch.ones(len(put), dtype=torch.bool)
+        placed = self.background.index_select(0, put).scatter_add_(1, cells, _expand_cells(ones))
+        _copy_rows(self.background, put, placed, inplace=True)
+        overlap, distance = self._target_sums(cells, rows=put)
         # placement reward: +1 for a block at rest wholly inside the target, -1 with a cell outside
-        self.placement = torch.where(overlap == BLOCK_LENGTH_CELLS, 1, -1) * stands.long()
-        self.bg_overlap += overlap
-        self.bg_distance += distance
+        self.placement.index_copy_(0, put, torch.where(overlap == BLOCK_LENGTH_CELLS, 1, -1))
+        self.bg_overlap.index_add_(0, put, overlap)
+        self.bg_distance.index_add_(0, put, distance)
         self.placed = self.placed + stands.long()
         self.active &= ~release
         finished = stands & (self.placed >= self.n_blocks)
@@ -252,15 +292,18 @@ class TargetStackingEnv(GoalEnvBase):
 
     # ----------------------------------------------------------- observation
     def _observe(
-        self, collision: torch.Tensor, collapse: torch.Tensor, finished: torch.Tensor, spawned: torch.Tensor
+        self, collision: torch.Tensor, collapse: torch.Tensor, finished: torch.Tensor, spawned: torch.Tensor,
+        rows: torch.Tensor | None = None,
     ) -> TensorDict:
-        """The step's TensorDict; ``spawned`` bool [N]: the moving block was spawned on this step."""
+        """The step's TensorDict; ``spawned`` bool [N]: the moving block was spawned on this step.
+
+        ``rows`` (int64 [K]): only these envs changed since the last TensorDict (a partial reset);
+        the grids of the others are copied from it instead of being rebuilt.
+        """
         n, (h, w) = self.n_envs, self.grid_size
         self.spawned = spawned
-        src = self.active.to(torch.uint8).unsqueeze(1).expand(-1, BLOCK_LENGTH_CELLS)
-        state = self.background.clone().scatter_add_(1, self.cells, src).view(n, h, w)
-        outcome = torch.where(spawned.view(n, 1, 1), self.background.view(n, h, w), state)
-        fg_overlap, fg_distance = self._target_sums(self.cells, self.active)
+        state, outcome = self._grids(rows)
+        fg_overlap, fg_distance = self._fg_sums(rows)
         self.overlap = self.bg_overlap + fg_overlap
         self.distance = self.bg_distance + fg_distance
         kept = (~spawned).long()  # the outcome holds the moving block unless it was just spawned
@@ -271,11 +314,12 @@ class TargetStackingEnv(GoalEnvBase):
         terminated = collision | collapse | finished
         truncated = (self.steps >= self.max_steps) & ~terminated
         col = lambda t: t.unsqueeze(1)  # noqa: E731
+        self._last_grids = (state, outcome)
         out = {
-            "observation": state,
-            "achieved_goal": state.clone(),
+            "observation": state.view(n, h, w),
+            "achieved_goal": state.view(n, h, w),  # the same memory: the state is the achieved goal
             "desired_goal": self.desired,  # replaced (never modified) on reset
-            "outcome": outcome,
+            "outcome": outcome.view(n, h, w),
             "overlap_ratio": col(self.overlap.float() / self.size),
             "is_success": col(success),
             "collision": col(collision),
@@ -288,6 +332,31 @@ class TargetStackingEnv(GoalEnvBase):
             "target_index": col(self.target),
         }
         return TensorDict(out, batch_size=self.batch_size)
+
+    def _grids(self, rows: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Flat uint8 [N, H*W] (state, outcome): the outcome is the background plus the moving block
+        unless it was just spawned; the state adds the just-spawned ones. New tensors (out of place)."""
+        bg, cells = self.background, self.cells
+        active, spawned = self.active, self.spawned
+        if rows is not None:
+            bg, cells = bg.index_select(0, rows), cells.index_select(0, rows)
+            active, spawned = active.index_select(0, rows), spawned.index_select(0, rows)
+        outcome = bg.clone().scatter_add_(1, cells, _expand_cells(active & ~spawned))
+        state = outcome.clone().scatter_add_(1, cells, _expand_cells(active & spawned))
+        if rows is None:
+            return state, outcome
+        assert self._last_grids is not None  # _reset passes rows only after a first TensorDict
+        last_state, last_outcome = self._last_grids
+        return _copy_rows(last_state, rows, state), _copy_rows(last_outcome, rows, outcome)
+
+    def _fg_sums(self, rows: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """int64 [N] (target cells, summed distance map) under the moving blocks (0 where none);
+        with ``rows``, only those envs' are recomputed and the others kept from the last step."""
+        if rows is None:
+            return self._target_sums(self.cells, self.active)
+        fg_overlap, fg_distance = self.overlap - self.bg_overlap, self.distance - self.bg_distance
+        part = self._target_sums(self.cells.index_select(0, rows), self.active.index_select(0, rows), rows)
+        return fg_overlap.index_copy(0, rows, part[0]), fg_distance.index_copy(0, rows, part[1])
 
     def _reward(
         self, prev_overlap: torch.Tensor, prev_distance: torch.Tensor, success: torch.Tensor,
