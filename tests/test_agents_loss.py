@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -150,3 +152,34 @@ def test_her_reward_fn_relabels_reward_and_terminated() -> None:
     assert make_her_reward_fn("sparse")(td).tolist() == [[1.0], [1.0], [0.0], [0.0]]  # failures reach none
     assert td["next", "terminated"].squeeze(1).tolist() == [True, True, True, True]
     assert td["next", "is_success"].squeeze(1).tolist() == [True, True, False, False]
+
+
+@pytest.mark.parametrize(("use_goal", "double_dqn", "loss_function"),
+                         [(True, False, "l2"), (True, True, "smooth_l1"), (False, False, "l2"), (False, True, "l2")])
+def test_lean_forward_is_dqnloss_forward_bit_for_bit(use_goal: bool, double_dqn: bool, loss_function: str) -> None:
+    """GDQNLoss.forward skips DQNLoss.forward's TensorDict plumbing; 30 Adam steps (3 hard target
+    updates) through each give the same losses, td_error, weights and target weights, bit for bit."""
+    from torchrl.objectives import DQNLoss
+
+    torch.manual_seed(0)
+    actor = make_qvalue_actor(SHAPE, N_ACTIONS, use_goal=use_goal)
+    runs = []
+    for reference in (False, True):
+        loss = GDQNLoss(copy.deepcopy(actor), gamma=GAMMA, double_dqn=double_dqn, loss_function=loss_function)
+        optim = torch.optim.Adam(loss.parameters(), lr=1e-2, foreach=True)
+        updater = make_target_updater(loss, period=10)
+        seen = []
+        for step in range(30):
+            data = batch(seed=step)
+            out = DQNLoss.forward(loss, data) if reference else loss(data)
+            optim.zero_grad()
+            out["loss"].backward()
+            optim.step()
+            updater.step()
+            seen.append((out["loss"].detach(), data["td_error"]))
+        weights = list(loss.value_network_params.values(True, True))
+        runs.append((seen, weights, list(loss.target_value_network_params.values(True, True))))
+    (lean, w_lean, t_lean), (ref, w_ref, t_ref) = runs
+    assert all(torch.equal(a, b) and torch.equal(c, d) for (a, c), (b, d) in zip(lean, ref, strict=True))
+    assert all(torch.equal(a, b) for a, b in zip(w_lean + t_lean, w_ref + t_ref, strict=True))
+

@@ -14,11 +14,16 @@ input. Target parameters come from ``convert_to_functional`` (inside ``DQNLoss``
 
 from __future__ import annotations
 
-from typing import Literal
+import copy
+from typing import Any, Literal
 
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import Tensor
 from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate, ValueEstimators
-from torchrl.objectives.utils import TargetNetUpdater
+from torchrl.objectives.utils import TargetNetUpdater, distance_loss
 
 from goalrl.agents.networks import GOAL_KEY
 
@@ -59,6 +64,64 @@ class GDQNLoss(DQNLoss):
         )
         self.gamma = gamma
         self.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        """The loss of a replay batch: ``DQNLoss.forward``'s arithmetic, op for op, on the plain
+        Q network (bit-identical loss, gradients and ``td_error``; ``tests/test_gdqn.py`` pins it),
+        without the TensorDict plumbing around each of its calls, which costs 10 times the
+        arithmetic of the paper's 2 x 64 MLP. Batches with loss masks or priority weights, and Q
+        actors that are not a plain ``make_qvalue_actor`` one, go through ``DQNLoss.forward``."""
+        net = self._plain_net()
+        if net is None or any(tensordict.get(k, None) is not None for k in self._special_keys()):
+            return super().forward(tensordict)
+        keys = self.value_network.in_keys
+        inputs = [tensordict.get(k) for k in keys]
+        next_inputs = [tensordict.get(("next", k)) for k in keys]
+        q = net(*inputs)
+        pred = torch.gather(q, -1, tensordict.get(self.tensor_keys.action).unsqueeze(-1)).squeeze(-1)
+        with torch.no_grad():
+            target = self._bootstrap(net, inputs, next_inputs, tensordict).squeeze(-1)
+            tensordict.set(self.tensor_keys.priority, (pred - target).pow(2).unsqueeze(-1), inplace=True)
+        loss = distance_loss(pred, target, self.loss_function).mean()
+        return TensorDict(loss=loss)
+
+    def _bootstrap(
+        self, net: torch.nn.Module, inputs: list[Tensor], next_inputs: list[Tensor], td: TensorDictBase
+    ) -> Tensor:
+        """[B, 1]: r + gamma * (1 - terminated) * Q(s', g, a'; theta^-), as ``TD0Estimator``."""
+        next_q = self._target_net()(*next_inputs)
+        if self.double_dqn:
+            with torch.no_grad():
+                chosen = net(*next_inputs).argmax(-1, keepdim=True)
+            next_value = torch.gather(next_q, -1, chosen)
+        else:
+            next_value = next_q.max(-1, keepdim=True).values
+        not_terminated = (~td.get(("next", self.tensor_keys.terminated))).int()
+        return td.get(("next", self.tensor_keys.reward)) + self.value_estimator.gamma * not_terminated * next_value
+
+    def _plain_net(self) -> torch.nn.Module | None:
+        """The Q network of a ``make_qvalue_actor`` actor (in_keys straight to ``action_value``)."""
+        first = self.value_network.module[0]
+        plain = (isinstance(first, TensorDictModule) and list(first.in_keys) == list(self.value_network.in_keys)
+                 and self.action_space == "categorical")
+        return first.module if plain else None
+
+    def _target_net(self) -> torch.nn.Module:
+        """A copy of the Q network whose parameters are the target parameters' tensors (the target
+        updaters write them in place); ``_apply`` (``.to(device)`` and the like) drops it."""
+        net = self.__dict__.get("_target_cache")
+        if net is None:
+            actor = copy.deepcopy(self.value_network)
+            self.target_value_network_params.to_module(actor)
+            net = self.__dict__["_target_cache"] = actor.module[0].module  # not a registered submodule
+        return net
+
+    def _apply(self, *args: Any, **kwargs: Any) -> GDQNLoss:
+        self.__dict__.pop("_target_cache", None)  # the target tensors may be replaced
+        return super()._apply(*args, **kwargs)
+
+    def _special_keys(self) -> tuple[Any, ...]:
+        return (*self._loss_mask_keys(), self.tensor_keys.priority_weight)
 
     @property
     def uses_goal(self) -> bool:

@@ -77,7 +77,8 @@ class Learner:
         self.loss = GDQNLoss(
             actor, gamma=cfg.gamma, double_dqn=cfg.double_dqn, loss_function=cfg.loss_function
         )
-        self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        # foreach: one kernel per op over all parameters, bit-identical to the per-tensor loop
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
         self.updater = make_target_updater(
             self.loss, mode=cfg.target_update, period=cfg.target_period, tau=cfg.tau  # type: ignore[arg-type]
         )
@@ -87,7 +88,7 @@ class Learner:
         loss = self.loss(batch)["loss"]
         self.optim.zero_grad(set_to_none=True)
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), 10.0)
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), 10.0, foreach=True)
         self.optim.step()
         self.updater.step()
         self.steps += 1
