@@ -14,7 +14,7 @@ env releases a block at its first vertical contact), and the draw is kept when e
 column, so targets are not centred. Split: the first byte of sha256(grid bytes) below
 ``HELD_OUT_SHARE`` x 256 is held out.
 
-The env is ``stacking-unseen`` (registered in ``goalrl.envs.registry.ENVS`` on import): the
+The env is ``stacking-unseen`` (registered in ``goalrl.envs.registry.ENVS``): the
 stacking env on ``random_pool(n_blocks, split)``; ``TrainConfig(env="stacking-unseen",
 extra={"split": "train"})`` trains on the train set, and the same policy rolled with
 ``split="test"`` meets only held-out structures (``recipes/target_stacking_unseen.py``).
@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 
 from goalrl.envs.blocks import BLOCK_COLS, BLOCK_ROWS, LYING, STANDING, Placement, paint, scene_of
-from goalrl.envs.registry import ENVS, EnvSpec, Schedule
 from goalrl.envs.stacking import TargetStackingEnv
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, Target
 
@@ -144,10 +143,8 @@ class UnseenTargetStackingEnv(TargetStackingEnv):
     def __init__(self, *, n_blocks: int = 3, split: str = "train", target_seed: int = DEFAULT_SEED,
                  **kwargs: Any) -> None:
         pool = random_pool(n_blocks, split, target_seed)  # checks the split first
-        super().__init__(n_blocks=n_blocks, **kwargs)
-        self.pool, self.pool_version, self.split = pool, f"random-{split}", split
-        self._build_pool_tensors()
-        self._init_state()
+        super().__init__(n_blocks=n_blocks, pool_targets=pool, **kwargs)
+        self.pool_version, self.split = f"random-{split}", split
 
 
 def make_unseen_env(*, extra: dict[str, Any] | None = None, **kwargs: Any) -> UnseenTargetStackingEnv:
@@ -157,11 +154,3 @@ def make_unseen_env(*, extra: dict[str, Any] | None = None, **kwargs: Any) -> Un
     return UnseenTargetStackingEnv(split=extra.get("split", "train"),
                                    target_seed=int(extra.get("target_seed", DEFAULT_SEED)), **kwargs)
 
-
-ENVS.register("stacking-unseen", EnvSpec(
-    make_unseen_env, lambda cfg: Schedule(10_000, 1_000, 200_000),
-    options={"blocks": "n_blocks", "backend": "backend", "reward": "reward",
-             "max_episode_steps": "max_steps", "extra": "extra"},
-    updates_per_batch=16, rewards=("sparse", "overlap", "distance", "placement"),
-    label=lambda cfg: f"{cfg.blocks} blocks, {cfg.extra.get('split', 'train')} structures",
-))

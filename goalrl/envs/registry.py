@@ -21,6 +21,7 @@ and then ``TrainConfig(env="bitflip", reward="flip", her=True)`` trains on it un
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -158,6 +159,13 @@ ENVS.register("stacking", EnvSpec(
              "max_episode_steps": "max_steps"},
     updates_per_batch=16, rewards=("sparse", "overlap", "distance", "placement"),
     label=lambda cfg: f"{cfg.blocks} blocks",
+))
+# targets never seen in training (ours): the stacking spec on random structures
+# (``goalrl.envs.random_targets``), its split and target seed from ``TrainConfig.extra``
+ENVS.register("stacking-unseen", dataclasses.replace(
+    ENVS.get("stacking"), factory="goalrl.envs.random_targets:make_unseen_env",
+    options={**{k: v for k, v in ENVS.get("stacking").options.items() if k != "pool"}, "extra": "extra"},
+    label=lambda cfg: f"{cfg.blocks} blocks, {cfg.extra.get('split', 'train')} structures",
 ))
 
 
