@@ -1,7 +1,8 @@
 """Env throughput: steps/s of the batched envs, the Gymnasium adapter and TorchRL's GymEnv of it.
 
-Every configuration steps with uniformly random actions (pre-drawn from a seeded generator) and
-auto-reset, as a collector does (``step_and_maybe_reset``), on one torch thread. Batched stacking
+Batched rows step as a collector does: a fresh uniformly random action every step
+(``action_spec.rand()``) and auto-reset (``step_and_maybe_reset``), on one torch thread; the
+Gymnasium rows draw theirs ahead from a seeded generator. Batched stacking
 rows first run ``STACKING_WARMUP_ENV_STEPS`` env steps (filling the stability cache, as a training
 run does early on), then report the cache hit rate and backend calls of the timed window. Peak memory is
 the process's peak resident set so far (``ru_maxrss``); configurations run smallest first, so each
@@ -28,6 +29,7 @@ import torch
 from tqdm import tqdm
 
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.core.threads import set_threads
 
 RESULTS = Path(__file__).parent / "results" / "envs.json"
@@ -69,12 +71,11 @@ def make_core(env: str, n: int, **kwargs):
 
 def bench_batched(env: str, n: int, seconds: float, warmup_cap: int | None = None, **kwargs) -> dict:
     core = make_core(env, n, **kwargs)
-    gen = torch.Generator().manual_seed(0)
-    actions = torch.randint(0, len(core.action_names), (64, n), generator=gen)
     state = {"td": core.reset()}
+    torch.manual_seed(0)  # action_spec.rand draws from the global generator
 
-    def step(i: int) -> None:
-        _, state["td"] = core.step_and_maybe_reset(state["td"].set("action", actions[i % 64]))
+    def step(i: int) -> None:  # a collector's loop: a fresh action every step, then auto-reset
+        _, state["td"] = core.step_and_maybe_reset(state["td"].set("action", core.action_spec.rand()))
 
     if not hasattr(core, "cache_stats"):
         return timed(step, n, seconds)
@@ -177,10 +178,11 @@ def main() -> None:
     meta = {
         "torch_threads": torch.get_num_threads(), "load_average": os.getloadavg(),
         "cpu_count": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__,
-        "seconds_per_row": seconds, "policy": "uniform random actions, auto-reset (step_and_maybe_reset)",
+        "seconds_per_row": seconds, "policy": "uniform random actions, fresh each step, auto-reset (step_and_maybe_reset)",
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    atomic_write_text(args.out, json.dumps({"meta": meta, "rows": rows}, indent=2))
+    payload = {"meta": meta, "rows": rows, "provenance": provenance(cells=False)}
+    atomic_write_text(args.out, json.dumps(payload, indent=2))
     print(f"wrote {args.out}")
 
 

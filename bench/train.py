@@ -2,8 +2,10 @@
 
 Both at the paper's settings (MLP 2 x 64, replay memory 200K, epsilon 1.0 -> 0.1 over 20 % of the
 steps) on the same env: ours through the batched TorchRL env + Collector, SB3 through the Gymnasium
-id ``goalrl/TargetStacking-v0``. SB3 runs twice: its default update rate (one batch of 32 every 4
-steps) and ours (4 batches of 128 every 256 steps). Prints a table; writes bench/results/train.json.
+id ``goalrl/TargetStacking-v0``. Each pair runs at one update rate, the same gradient updates per
+env step and batch size for both: the rate our tables use (16 batches of 128 every 256 env steps,
+``EnvSpec.updates_per_batch`` of stacking) and SB3's default (one batch of 32 every 4 steps, that is
+64 of 32 every 256). Prints a table with our speed-up per pair; writes bench/results/train.json.
 
     python bench/train.py --steps 50000
 """
@@ -21,25 +23,28 @@ from pathlib import Path
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.core.threads import set_threads
 
 OUT = Path("bench/results/train.json")
+# (our updates, batch) per 256 env steps and the SB3 (train_freq, gradient_steps) of the same rate
+RATES = ((16, 128, 256, 16), (64, 32, 4, 1))
 
 
 def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def bench_gdqn(steps: int, blocks: int) -> dict[str, float | str]:
+def bench_gdqn(steps: int, blocks: int, *, updates: int, batch: int) -> dict[str, float | str]:
     """Our trainer: 2 epochs, a tiny test epoch, so the time is training."""
     cfg = TrainConfig(env="stacking", blocks=blocks, steps=steps, epochs=2, test_steps=64,
-                      buffer_size=200_000)
+                      buffer_size=200_000, updates_per_batch=updates, batch_size=batch, logger="none")
     with tempfile.TemporaryDirectory() as tmp:
         tic = time.perf_counter()
         train(cfg, tmp, progress=False)
         wall = time.perf_counter() - tic
-    return {"name": "goalrl GDQN (64 envs, Collector)", "steps": steps, "wall_s": wall,
-            "steps_per_s": steps / wall, "peak_rss_mb": peak_rss_mb()}
+    return {"name": f"goalrl GDQN (64 envs, {updates} x {batch} every 256 steps)", "steps": steps,
+            "wall_s": wall, "steps_per_s": steps / wall, "peak_rss_mb": peak_rss_mb()}
 
 
 def bench_sb3(steps: int, blocks: int, *, train_freq: int, gradient_steps: int, batch: int) -> dict:
@@ -67,16 +72,22 @@ def main() -> int:
     p.add_argument("--blocks", type=int, default=2)
     args = p.parse_args()
     set_threads(1)
-    rows = [
-        bench_gdqn(args.steps, args.blocks),
-        bench_sb3(args.steps, args.blocks, train_freq=4, gradient_steps=1, batch=32),
-        bench_sb3(args.steps, args.blocks, train_freq=256, gradient_steps=4, batch=128),
-    ]
+    rows, pairs = [], []
+    for updates, batch, sb3_freq, sb3_steps in RATES:  # (ours per 256 steps, SB3's train_freq)
+        ours = bench_gdqn(args.steps, args.blocks, updates=updates, batch=batch)
+        sb3 = bench_sb3(args.steps, args.blocks, train_freq=sb3_freq, gradient_steps=sb3_steps, batch=batch)
+        rows += [ours, sb3]
+        pairs.append({"updates_per_256_steps": updates, "batch": batch,
+                      "speedup": ours["steps_per_s"] / sb3["steps_per_s"]})
     print(f"{'trainer':<48} {'steps/s':>9} {'wall s':>8} {'peak MB':>8}")
     for r in rows:
         print(f"{r['name']:<48} {r['steps_per_s']:>9.0f} {r['wall_s']:>8.1f} {r['peak_rss_mb']:>8.0f}")
+    for pair in pairs:
+        print(f"{pair['updates_per_256_steps']} x {pair['batch']} per 256 steps: goalrl / SB3 = {pair['speedup']:.1f}x")
     payload = {"bench": "train", "blocks": args.blocks, "steps": args.steps, "threads": 1,
-               "rows": rows, "note": "peak RSS is of the whole process, cumulative over rows"}
+               "rows": rows, "pairs": pairs, "provenance": provenance(cells=False),
+               "note": "peak RSS is of the whole process, cumulative over rows; the tables train at "
+                       "16 x 128 per 256 steps"}
     atomic_write_text(OUT, json.dumps(payload, indent=2))
     return 0
 
