@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from goalrl.core.io import atomic_write_text
+from goalrl.core.provenance import provenance
 from goalrl.core.threads import set_threads
 from goalrl.towers.layout import dataset_digest
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -195,6 +196,7 @@ def main() -> None:
     result = {
         "benchmark": "generate", "cases": cases, "projection_224px": projection(cases, cores),
         "peak_rss_mb": round(peak / 1024, 1), "load_average_at_end": os.getloadavg(),
+        "provenance": provenance(cells=False),
         "same_bytes_per_size": {
             str(s): len({c["digest"] for c in cases if c["image_size"] == s}) == 1 for s in (224, 800)
         },
