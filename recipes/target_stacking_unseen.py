@@ -8,8 +8,8 @@ episodes of its own train split for comparison. Variants: GDQN+PL (goal-paramete
 placement reward), GDQN+DT (the paper's best shaping), GDQN+DT+HER (hindsight goals: every
 structure the agent happens to build becomes a goal) and DQN+PL (goal-free: it cannot know which
 structure is asked, so it is bounded by the goal-free bound row); GDQN+PL+3X trains 3 times as
-many steps. The training run's own best-epoch SR (the paper's metric, on train structures) is
-shown beside.
+many steps; +W256 widens the Q network's two hidden layers from 64 to 256 units. The training
+run's own best-epoch SR (the paper's metric, on train structures) is shown beside.
 
     python recipes/target_stacking_unseen.py --scale default [--blocks 3,4] [--variants gdqn+pl,dqn+pl]
         [--seeds 1] [--workers 2]
@@ -34,10 +34,14 @@ from goalrl.experiments.runs import SeedSummary, run_dir, run_grid
 from goalrl.robot.episode import first_outcomes
 
 NAME = "target_stacking_unseen"
-# variant -> (agent, reward, HER, training steps as a multiple of the scale's)
-VARIANTS = {"gdqn+pl": ("gdqn", "placement", False, 1), "gdqn+pl+3x": ("gdqn", "placement", False, 3),
-            "gdqn+dt": ("gdqn", "distance", False, 1), "gdqn+dt+her": ("gdqn", "distance", True, 1),
-            "dqn+pl": ("dqn", "placement", False, 1)}
+# variant -> (agent, reward, HER, training steps as a multiple of the scale's, Q-net hidden width)
+VARIANTS = {"gdqn+pl": ("gdqn", "placement", False, 1, 64),
+            "gdqn+pl+3x": ("gdqn", "placement", False, 3, 64),
+            "gdqn+pl+w256": ("gdqn", "placement", False, 1, 256),
+            "gdqn+pl+w256+3x": ("gdqn", "placement", False, 3, 256),
+            "gdqn+dt": ("gdqn", "distance", False, 1, 64),
+            "gdqn+dt+her": ("gdqn", "distance", True, 1, 64),
+            "dqn+pl": ("dqn", "placement", False, 1, 64)}
 # scale -> (training steps per run, greedy episodes per split)
 SCALES = {"smoke": (1_000, 8), "default": (1_000_000, 300)}
 EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
@@ -45,9 +49,9 @@ EVAL_SEED = 10_000  # episodes of the split evaluation (not a training seed)
 
 def config_for(scale: str, variant: str, blocks: int) -> TrainConfig:
     """One cell: the variant trained on the train structures of ``blocks`` blocks."""
-    agent, reward, her, times = VARIANTS[variant]
+    agent, reward, her, times, hidden = VARIANTS[variant]
     cfg = TrainConfig(env="stacking-unseen", blocks=blocks, agent=agent, reward=reward, her=her,
-                      steps=times * SCALES[scale][0], extra={"split": "train"})
+                      steps=times * SCALES[scale][0], hidden=hidden, extra={"split": "train"})
     if scale == "smoke":
         return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
     return cfg
@@ -126,7 +130,8 @@ def _notes(scale: str, sizes: dict, missing: list[str]) -> str:
                       for n, s in sizes.items())
     text = (f"Scale {scale}: {steps} training steps per run ({3 * steps} for +3X) on the train "
             "structures (grid backend, "
-            "the stacking env's defaults: 64 envs, 16 updates per batch, vanilla DQN target); "
+            "the stacking env's defaults: 64 envs, 16 updates per batch, vanilla DQN target, an "
+            "MLP of 2 x 64 hidden units, 2 x 256 for +W256); "
             f"{pools} (about {HELD_OUT_SHARE:.0%} held out by a hash of each structure's grid, "
             "goalrl.envs.random_targets). 'held-out SR' / 'train SR': the run's best-epoch policy "
             f"rolled greedily, the first episode of each of {episodes} envs of that split (seed "

@@ -78,12 +78,15 @@ def test_unseen_env_draws_only_its_split(tmp_path: Path) -> None:
 
 
 def test_recipe_smoke(tmp_path: Path, load_recipe) -> None:
-    argv = ["--scale", "smoke", "--blocks", "2", "--variants", "gdqn+pl,dqn+pl", "--runs",
+    argv = ["--scale", "smoke", "--blocks", "2", "--variants", "gdqn+pl+w256,dqn+pl", "--runs",
             str(tmp_path / "runs"), "--results", str(tmp_path / "res"), "--no-progress"]
     assert load_recipe("target_stacking_unseen").main(argv) == 0
     res = json.loads((tmp_path / "res" / "target_stacking_unseen.json").read_text())
     assert [r["label"] for r in res["rows"]] == [
-        "2 blocks goal-free bound", "2 blocks GDQN+PL", "2 blocks DQN+PL"]
+        "2 blocks goal-free bound", "2 blocks GDQN+PL+W256", "2 blocks DQN+PL"]
+    widths = {json.loads(f.read_text())["config"]["hidden"] for f in
+              (tmp_path / "runs").glob("target_stacking_unseen_smoke/*/seed0/results.json")}
+    assert widths == {64, 256}  # +W256 widens the Q network; DQN+PL keeps the paper's 64
     bound = res["rows"][0]["ours"]
     assert bound["held-out SR"] == pytest.approx(goal_free_bound(random_pool(2, "test")))
     assert res["config"]["pool_sizes"]["2"] == {"train": len(random_pool(2, "train")),
