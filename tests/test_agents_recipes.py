@@ -5,6 +5,7 @@ its recorded code is unchanged (also when it was trained in a worker process).""
 from __future__ import annotations
 
 import json
+import re
 import statistics
 from pathlib import Path
 
@@ -99,3 +100,21 @@ def test_stacking_recipe_judged_by_pybullet(tmp_path: Path, load_recipe) -> None
 def test_stacking_recipe_rejects_unknown_variant(tmp_path: Path, load_recipe) -> None:
     with pytest.raises(SystemExit, match="unknown variant or block count: ppo"):
         load_recipe("target_stacking").main(smoke(tmp_path, "--variants", "ppo"))
+
+
+def test_width_recipe_smoke(tmp_path: Path, load_recipe) -> None:
+    argv = smoke(tmp_path, "--blocks", "2", "--widths", "64,256")
+    assert load_recipe("target_stacking_width").main(argv) == 0
+    res = json.loads((tmp_path / "results" / "target_stacking_width.json").read_text())
+    assert [row["label"] for row in res["rows"]] == [
+        "2 blocks goal-free ceiling", "2 blocks GDQN+PL (2 x 64, the paper's MLP)", "2 blocks GDQN+PL+W256 (2 x 256)"]
+    cells = res["extra"]["cells"]
+    assert {k: c["config"]["hidden"] for k, c in cells.items()} == {"2 w64": 64, "2 w256": 256}
+    assert all(c["config"]["judge"] == "pybullet" and c["config"]["reward"] == "placement" for c in cells.values())
+    assert re.search(r"judged by grid and by the judge alike \(SR, OR, episodes\): \d of 2 runs\.", res["notes"])
+
+
+def test_width_recipe_rejects_bad_width(tmp_path: Path, load_recipe, capsys) -> None:
+    with pytest.raises(SystemExit):
+        load_recipe("target_stacking_width").main(smoke(tmp_path, "--blocks", "5", "--widths", "64,0"))
+    assert "error: unknown block count or width: 5, 0" in capsys.readouterr().err
