@@ -3,19 +3,32 @@
 Six single-layer test structures are built in pybullet and photographed with a look unlike the
 training renders (painted blocks, jittered 4:3 camera, lighting change, noise) plus the empty
 scene; background subtraction gives the foreground mask, the top-most horizontal surface gives 9
-horizontal and 5 vertical candidate placements, and the mask-trained stability classifier scores
+horizontal and 5 vertical candidate placements, and a mask-trained stability classifier scores
 each candidate's mask. Ground truth: pybullet (2 s, tau). Baxter (simulated) places every
-candidate predicted stable, up to 3 attempts. Baselines: the analytic oracle (grid backend) and
-placing at the structure's centre of mass. The model is a mask classifier trained here on the
-placement groups ``{3..7}B-2D-Place`` (a standing single-layer structure plus one lying or
-standing block; ``goalrl.towers.placement_groups``), generated once into
-``<data-root>/placement-<scale>-n<N>-s<seed>`` (N: smoke 4, default 400, paper 1000 per group;
-``--per-group`` overrides). Writes results/single_block_stacking.json,
-.md, one figure per scene (candidates coloured by prediction and by ground truth) and a rerun
-recording of Baxter placing (results/single_block_stacking.rrd).
+candidate predicted stable, up to 3 attempts, and (ours) every ground-truth-stable one the
+classifier turned down, so the robot's own success rate is measured too. Baselines: the analytic
+oracle (grid backend) and placing at the structure's centre of mass.
 
-    python recipes/single_block_stacking.py --scale smoke|default|paper [--run RUN]
-        [--scenes 0,1,..] [--max-placements N] [--no-robot]
+One camera scale (issue 16): the training scenes are rendered by the fixed camera (the same
+pixels per metre in every group) at ``RENDER_SIZE`` px, and every mask the classifier sees, in
+training and at test time, goes through ``goalrl.placement.windows.metric_window``: 8 px per
+block side in a 16 m, 128 px window. Two mask classifiers are trained and compared on the same
+candidates (``--train-on`` picks the one Baxter follows):
+
+- ``towers``: the dropper's single-layer tower groups ``{4,6}B-2D-{Uni,NonUni}``, the stability
+  data itself (Tetris-like: blocks side by side, upright blocks), so the test queries are in its
+  training distribution;
+- ``placement``: the placement groups ``{3..7}B-2D-Place`` (a standing structure plus one lying or
+  standing block; ``goalrl.towers.placement_groups``), drawn like the test queries.
+
+Data go to ``<data-root>/single-block-<source>-<scale>-n<N>-s<seed>`` (N: smoke 4, default 400,
+paper 1000 per group; ``--per-group`` overrides) and their windowed masks to ``...-window``.
+Writes results/single_block_stacking.json, .md, one figure per scene (candidates coloured by
+prediction and by ground truth) and a rerun recording of Baxter placing
+(results/single_block_stacking.rrd).
+
+    python recipes/single_block_stacking.py --scale smoke|default|paper [--train-on towers|placement]
+        [--run RUN] [--scenes 0,1,..] [--max-placements N] [--no-robot]
 """
 
 from __future__ import annotations
@@ -25,23 +38,33 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from goalrl.core.figures import pyplot, save_png
+from goalrl.core.provenance import note_code
 from goalrl.core.results import Row, write_results
+from goalrl.experiments.cells import run_cells
 from goalrl.experiments.stability_recipes import (
-    recipe_config,
+    FitCell,
+    fit_cell,
     run_folder,
     scale_of,
     stability_parser,
-    train_eval,
 )
 from goalrl.placement import scenes as sb
 from goalrl.placement.candidates import CONFIGURATIONS
-from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, summarize
+from goalrl.placement.evaluation import (
+    STABLE_THRESHOLD,
+    CandidateOutcome,
+    SceneOutcome,
+    evaluate_scene,
+    summarize,
+)
+from goalrl.placement.windows import SIDE, window_dataset
 from goalrl.robot.recording import record_robot
-from goalrl.towers.layout import index_path
+from goalrl.towers.layout import index_path, read_index
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate
 from goalrl.vision.predict import predict_images
@@ -53,16 +76,20 @@ SHORT = {"horizontal": "H", "vertical": "V"}
 PAPER_PRED = ((66.7, 100.0), (66.7, 60.0), (88.9, 100.0), (77.8, 80.0), (100.0, 40.0), (66.7, 60.0))
 PAPER_MANI = ((80.0, 100.0), (66.7, 100.0), (66.7, 100.0), (66.7, 66.7), (100.0, 25.0), (0.0, 0.0))
 PAPER_OVERALL_PRED = 78.6
-PLACEMENT_PER_GROUP = {"smoke": 4, "default": 400, "paper": 1000}  # training scenes per group
+PER_GROUP = {"smoke": 4, "default": 400, "paper": 1000}  # training scenes per group (half train)
+RENDER_SIZE = 448  # px: fixed camera, 11.8 px/m; the window (8 px/m) is cut from it
+# the training sources: single-layer dropper towers of 4 and 6 blocks, or the placement groups
+SOURCES = {"towers": ("4B-2D-Uni", "4B-2D-NonUni", "6B-2D-Uni", "6B-2D-NonUni"),
+           "placement": PLACEMENT_GROUPS}
 SMOKE_SCENES = "0"
 SMOKE_PLACEMENTS = 1
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
-    scale = scale_of(args)
     start = time.perf_counter()
-    run = args.run or _model_run(args, scale.epochs)
+    runs = {args.train_on: args.run} if args.run else _model_runs(args)
+    other = {name: run for name, run in runs.items() if name != args.train_on}
     streams = np.random.default_rng(args.seed).spawn(len(sb.STRUCTURES))  # one per scene
     scenes = _scene_list(args.scenes or (SMOKE_SCENES if args.scale == "smoke" else None))
     max_place = args.max_placements or (SMOKE_PLACEMENTS if args.scale == "smoke" else None)
@@ -71,19 +98,21 @@ def main(argv: list[str] | None = None) -> int:
         for i in scenes:
             rng = streams[i]
             scene = sb.render_test_scene(i, rng)
-            out = evaluate_scene(scene, lambda ps: predict_images(run, ps, masks=True),
-                                 Path(tmp) / f"scene{i}", None if args.no_robot else rng,
-                                 max_placements=max_place, frame_every=1)
+            out = evaluate_scene(scene, _scorer(runs[args.train_on]), Path(tmp) / f"scene{i}",
+                                 None if args.no_robot else rng, max_placements=max_place,
+                                 frame_every=1, others={n: _scorer(r) for n, r in other.items()},
+                                 place_stable=not max_place)
             results.append(out)
             _figure(scene, out, args.results / f"{NAME}_scene{i}.png")
             print(f"scene {i}: {summarize(out)}")
-    rows = [row for out in results for row in _rows(out)] + [_overall(results)]
+    rows = [row for out in results for row in _rows(out, args.train_on)] + [
+        _overall(results, args.train_on)]
     recording = _record(results, args.results / f"{NAME}.rrd")
     write_results(
         NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
-        config={**_config(args, scale), "run": str(run), "scenes": scenes,
+        config={**_config(args), "runs": {n: str(r) for n, r in runs.items()}, "scenes": scenes,
                 "max_placements": max_place, "robot": not args.no_robot},
-        wall_time_s=time.perf_counter() - start, notes=_notes(max_place, args.no_robot),
+        wall_time_s=time.perf_counter() - start, notes=_notes(args, max_place),
         out_dir=args.results,
         extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording},
     )
@@ -92,7 +121,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = stability_parser(__doc__.splitlines()[0])
-    p.add_argument("--run", type=Path, default=None, help="a mask-trained model run")
+    p.add_argument("--train-on", choices=sorted(SOURCES), default="towers",
+                   help="the classifier Baxter follows (the other is scored beside it)")
+    p.add_argument("--run", type=Path, default=None,
+                   help="a mask-trained model run (windowed masks) to use instead of training")
     p.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
     p.add_argument("--max-placements", type=int, default=None, help="per scene")
     p.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
@@ -103,67 +135,134 @@ def _scene_list(text: str | None) -> list[int]:
     return list(range(len(sb.STRUCTURES))) if text is None else [int(t) for t in text.split(",")]
 
 
-def _model_run(args: argparse.Namespace, epochs: int) -> Path:
-    """A mask classifier trained here on the placement groups (structure + one placed block).
+def _scorer(run: Path):
+    return lambda paths: predict_images(run, paths, masks=True)
 
-    The tower groups hold one block per level and never a standing block, unlike the test
-    queries; see ``goalrl.towers.placement_groups``. Finished runs are reused with ``--reuse``.
-    """
-    data = _placement_data(args)
+
+def _model_runs(args: argparse.Namespace) -> dict[str, Path]:
+    """One mask classifier per training source, on its windowed masks (reused with ``--reuse``)."""
+    from goalrl.vision.config import TrainConfig
+
+    scale = scale_of(args)
+    cells = []
+    for source in SOURCES:
+        data = window_dataset(_source_data(args, source), _window_data(args, source),
+                              progress=not args.no_progress)
+        cells.append(FitCell(TrainConfig(
+            data=str(data), out=str(run_folder(args, NAME, source)), model=args.model,
+            epochs=scale.epochs, image_size=SIDE, masks=True, seed=args.seed,
+            threads=args.threads, eval_every=max(1, scale.epochs // 6),
+            progress=not args.no_progress and args.workers <= 1,
+            extra={"recipe": NAME, "scale": args.scale, "source": source}), args.reuse))
+    for report in run_cells(fit_cell, cells, workers=args.workers, executor=args.executor):
+        note_code(report.pop("code", None))
+    return {source: run_folder(args, NAME, source) for source in SOURCES}
+
+
+def _source_data(args: argparse.Namespace, source: str) -> Path:
+    """Generate (once) the fixed-camera training scenes of ``source``; return the folder."""
+    data = _data_dir(args, source)
     if not index_path(data).is_file():
-        # the fit camera: candidate masks are cropped to its framing (placement.candidates);
-        # placement groups are drawn by their own sampler, so the column name keeps old bytes
-        config = GenerateConfig(groups=PLACEMENT_GROUPS, per_group=_per_group(args),
-                                image_size=scale_of(args).render_size, seed=args.seed,
-                                generator="column", camera="fit", settle=False)
+        config = GenerateConfig(groups=SOURCES[source], per_group=_per_group(args),
+                                image_size=RENDER_SIZE, seed=args.seed)
         generate(data, config, workers=args.workers, executor=args.executor,
                  progress=not args.no_progress)
-    train_eval(args, data, "mask", NAME, None, None, epochs, masks=True)
-    return run_folder(args, NAME, "mask")
+    return data
 
 
 def _per_group(args: argparse.Namespace) -> int:
-    return args.per_group or PLACEMENT_PER_GROUP[args.scale]
+    return args.per_group or PER_GROUP[args.scale]
 
 
-def _placement_data(args: argparse.Namespace) -> Path:
-    """The placement dataset: ``--data`` or ``<data-root>/placement-<scale>-n<N>-s<seed>``."""
-    return args.data or args.data_root / f"placement-{args.scale}-n{_per_group(args)}-s{args.seed}"
+def _data_dir(args: argparse.Namespace, source: str) -> Path:
+    return args.data_root / f"single-block-{source}-{args.scale}-n{_per_group(args)}-s{args.seed}"
 
 
-def _config(args: argparse.Namespace, scale) -> dict:
-    data = _placement_data(args)
-    base = recipe_config(args, scale, data) if index_path(data).is_file() else {
-        "scale": args.scale, "seed": args.seed, "model": args.model}
-    return {**base, "per_group": _per_group(args), "train_per_group": _per_group(args) // 2}
+def _window_data(args: argparse.Namespace, source: str) -> Path:
+    return _data_dir(args, source).with_name(_data_dir(args, source).name + "-window")
 
 
-def _rows(out: SceneOutcome) -> list[Row]:
-    s = summarize(out)
+def _config(args: argparse.Namespace) -> dict:
+    from goalrl.placement.windows import PX_PER_M
+
+    scale = scale_of(args)
+    found = {source: _found(_window_data(args, source)) for source in SOURCES}
+    return {"scale": args.scale, "seed": args.seed, "model": args.model, "train_on": args.train_on,
+            "sources": {s: list(g) for s, g in SOURCES.items()}, "scenes_found": found,
+            "data": {s: str(_window_data(args, s)) for s in SOURCES},
+            "per_group": _per_group(args), "train_per_group": _per_group(args) // 2,
+            "render_size": RENDER_SIZE, "camera": "fixed", "window_px_per_m": PX_PER_M,
+            "image_size": SIDE, "epochs": scale.epochs, "threads": args.threads}
+
+
+def _found(data: Path) -> dict[str, dict[str, int]]:
+    found: dict[str, dict[str, int]] = {}
+    if not index_path(data).is_file():  # --run given: nothing trained here
+        return found
+    for row in read_index(data):
+        found.setdefault(row["group"], {"train": 0, "test": 0})[row["split"]] += 1
+    return found
+
+
+def _pct(x: Any) -> float | None:
+    return None if x is None else round(100 * float(x), 1)
+
+
+def _rows(out: SceneOutcome, train_on: str) -> list[Row]:
     rows = []
     for k, config in enumerate(CONFIGURATIONS):
-        c = s[config]
-        mani = c["manipulation_success"]
-        ours = {"prediction": round(100 * float(c["prediction_accuracy"] or 0), 1),
-                "manipulation": None if mani is None else round(100 * float(mani), 1),
-                "oracle": round(100 * float(c["oracle_accuracy"] or 0), 1),
-                "CoM stable": c["com_baseline_stable"]}
-        paper = {"prediction": PAPER_PRED[out.index][k], "manipulation": PAPER_MANI[out.index][k]}
-        label = f"scene {out.index + 1} {SHORT[config]} ({c['successful_placements']}/{c['ground_truth_stable']})"
-        rows.append(Row(label, ours, paper))
+        outcomes = [o for o in out.outcomes if o.candidate.configuration == config]
+        paper: dict[str, float | None] = {"prediction": PAPER_PRED[out.index][k],
+                                          "manipulation": PAPER_MANI[out.index][k]}
+        ours = {**_metrics(outcomes, out.placing),
+                "CoM stable": int(outcomes[out.com_choice[config]].truth)}
+        rows.append(Row(f"scene {out.index + 1} {SHORT[config]} {_count(outcomes, out.placing)}",
+                        ours, paper))
     return rows
 
 
-def _overall(results: list[SceneOutcome]) -> Row:
+def _overall(results: list[SceneOutcome], train_on: str) -> Row:
     outcomes = [o for r in results for o in r.outcomes]
-    pred = 100 * float(np.mean([o.predicted == o.truth for o in outcomes]))
-    oracle = 100 * float(np.mean([o.oracle == o.truth for o in outcomes]))
-    stable = sum(o.truth for o in outcomes)
     placing = all(r.placing for r in results)
-    mani = 100 * sum(bool(o.placed) for o in outcomes) / stable if placing and stable else None
-    ours = {"prediction": round(pred, 1), "oracle": round(oracle, 1),
-            "manipulation": None if mani is None else round(mani, 1)}
-    return Row("all candidates", ours, {"prediction": PAPER_OVERALL_PRED})
+    paper: dict[str, float | None] = {"prediction": PAPER_OVERALL_PRED}
+    return Row(f"all candidates {_count(outcomes, placing)}", _metrics(outcomes, placing), paper)
+
+
+def _metrics(outcomes: list[CandidateOutcome], placing: bool) -> dict[str, float | None]:
+    """Prediction accuracy and manipulation success (%) of the followed classifier and of each
+    other one (its manipulation counted on the same placements, when every ground-truth-stable
+    candidate was tried), Baxter's success on the ground-truth-stable ones, the oracle's accuracy."""
+    stable = [o for o in outcomes if o.truth]
+    tried = [o for o in stable if o.placed is not None]
+    every = placing and len(tried) == len(stable)
+    out: dict[str, float | None] = {
+        "prediction": _pct(np.mean([o.predicted == o.truth for o in outcomes])),
+        "manipulation": _pct(_mani(stable, lambda o: o.predicted)) if placing else None}
+    for name in sorted({n for o in outcomes for n in o.others}):
+        says = _says(name)
+        out[f"prediction, {name}-trained"] = _pct(np.mean([says(o) == o.truth for o in outcomes]))
+        out[f"manipulation, {name}-trained"] = _pct(_mani(stable, says)) if every else None
+    out["Baxter on stable"] = _pct(np.mean([bool(o.placed) for o in tried])) if tried else None
+    out["oracle"] = _pct(np.mean([o.oracle == o.truth for o in outcomes]))
+    return out
+
+
+def _says(name: str) -> Any:
+    """Whether classifier ``name`` (one of the compared ones) called a candidate stable."""
+    return lambda o: o.others[name] >= STABLE_THRESHOLD
+
+
+def _mani(stable: list[CandidateOutcome], chose: Any) -> float | None:
+    """Successful placements of chosen candidates / ground-truth-stable candidates."""
+    return sum(bool(o.placed) and chose(o) for o in stable) / len(stable) if stable else None
+
+
+def _count(outcomes: list[CandidateOutcome], placing: bool) -> str:
+    """'(successful / ground-truth-stable placements)', or '(n stable)' without Baxter."""
+    stable = [o for o in outcomes if o.truth]
+    if not placing:
+        return f"({len(stable)} stable)"
+    return f"({sum(bool(o.placed) and o.predicted for o in stable)}/{len(stable)})"
 
 
 def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:
@@ -195,20 +294,34 @@ def _record(results: list[SceneOutcome], path: Path) -> dict[str, int]:
     return record_robot(path, runs, halves, title="Baxter places the predicted-stable candidates")
 
 
-def _notes(max_place: int | None, no_robot: bool) -> str:
-    robot = ("Baxter was not run (--no-robot): manipulation is empty." if no_robot else
-             f"Baxter placed at most {max_place} predicted-stable candidates per scene, so "
-             "manipulation success is a lower bound." if max_place else
-             "Baxter placed every predicted-stable candidate (up to 3 attempts, 2 mm noise).")
+def _notes(args: argparse.Namespace, max_place: int | None) -> str:
+    if args.no_robot:
+        robot = "Baxter was not run (--no-robot): manipulation is empty."
+    elif max_place:
+        robot = (f"Baxter placed at most {max_place} predicted-stable candidates per scene, so "
+                 "manipulation success is a lower bound.")
+    else:
+        robot = ("Baxter placed every predicted-stable candidate (up to 3 attempts, 2 mm noise) "
+                 "and, for 'Baxter on stable' (ours), every ground-truth-stable one predicted "
+                 "unstable too.")
+    other = ", ".join(f"'prediction, {n}-trained'" for n in SOURCES if n != args.train_on)
     return ("Scenes are simulated (pybullet) with a changed look, not the paper's photographs. "
             "Our scene i is our own single-layer structure, not the paper's real scene i: the "
             "paper columns are printed beside ours row by row only as the paper's own per-scene "
             "figures (its Table of six real scenes), so compare the 'all candidates' row, not "
-            "single rows. The towers are the column generator's, with the fitted camera, as "
-            "before issue 16. "
-            "Labels: (successful / ground-truth-stable placements). 'oracle' = analytic grid "
-            "backend's accuracy against pybullet; 'CoM stable' = 1 when the candidate nearest the "
-            f"structure's centre of mass is stable. {robot}")
+            "single rows. "
+            f"'prediction' = the mask classifier trained on the {args.train_on} source "
+            f"({', '.join(SOURCES[args.train_on])}), which Baxter follows; {other} = the classifier "
+            "trained on the other source, on the same candidates. Both are trained from scratch "
+            "on fixed-camera renders, every mask (training scenes and test candidates) brought "
+            "to one scale, 8 px per block side in a 16 m, 128 px window "
+            "(goalrl.placement.windows). "
+            "Labels: (successful / ground-truth-stable placements). 'manipulation' = the paper's "
+            "metric, successful placements of predicted-stable candidates / ground-truth-stable "
+            "candidates; 'Baxter on stable' (ours) = the share of ground-truth-stable candidates "
+            "Baxter placed without a fall; 'oracle' = analytic grid backend's accuracy against "
+            "pybullet; 'CoM stable' = 1 when the candidate nearest the structure's centre of mass "
+            f"is stable. {robot}")
 
 
 if __name__ == "__main__":

@@ -107,3 +107,63 @@ def test_rank_orders_by_probability_and_keeps_ties_in_order():
     assert [s for _, s in ranked] == [0.9, 0.5, 0.2, 0.2]
     with pytest.raises(ValueError, match="4 candidates but 3 scores"):
         rank(cands, [0.1, 0.2, 0.3])
+
+
+def test_metric_window_rescales_to_one_scale_and_centres_the_foreground():
+    from goalrl.placement.windows import metric_window
+
+    m = np.zeros((H, W), bool)
+    m[10:30, 100:140] = True  # 40 x 20 px at 4 px/m: a 10 m x 5 m box, off centre
+    win = metric_window(m, px_per_m=4.0, px_per_m_out=8.0, side=128)
+    assert win.shape == (128, 128) and win.dtype == np.uint8
+    ys, xs = np.nonzero(win >= 128)
+    assert (xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == (80, 40)  # 10 m x 5 m at 8 px/m
+    assert (xs.min(), ys.min()) == (24, 44)  # centred in the window
+    same = metric_window(np.pad(m, 30), px_per_m=4.0, px_per_m_out=8.0, side=128)
+    assert np.array_equal(win, same)  # where the structure sits in the photo does not matter
+
+
+def test_metric_window_refuses_an_empty_mask_and_a_bad_scale():
+    from goalrl.placement.windows import metric_window
+
+    with pytest.raises(ValueError, match=r"the mask is empty at this scale \(is the structure visible\?\)"):
+        metric_window(np.zeros((H, W), bool), 4.0)
+    with pytest.raises(ValueError, match="pixel scales must be positive, got 0.0 and 8.0"):
+        metric_window(_structure(), 0.0)
+
+
+def test_score_candidates_in_the_metric_window(tmp_path):
+    from goalrl.placement.windows import SIDE
+
+    m = _structure()
+    cands = make_candidates(top_surface(m), (45, 15))
+    sizes = []
+
+    def scorer(paths):  # stand-in classifier: the side of each written mask
+        sizes.extend(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE).shape for p in paths)
+        return [0.5] * len(paths)
+
+    assert score_candidates(m, cands, scorer, tmp_path, px_per_m=15.0) == [0.5] * len(cands)
+    assert set(sizes) == {(SIDE, SIDE)}
+
+
+def test_window_dataset_brings_fixed_camera_masks_to_one_scale(tmp_path):
+    from goalrl.placement.windows import PX_PER_M, SIDE, window_dataset
+    from goalrl.towers.layout import image_path, read_index
+    from goalrl.towers.writer import GenerateConfig, generate
+
+    src = tmp_path / "fixed"
+    generate(src, GenerateConfig(groups=("4B-2D-Uni",), per_group=2, image_size=64, seed=3),
+             progress=False)
+    out = window_dataset(src, tmp_path / "window", progress=False)
+    rows = read_index(out)
+    assert [r["id"] for r in rows] == [r["id"] for r in read_index(src)]
+    assert {r["pixels_per_metre"] for r in rows} == {PX_PER_M}
+    for row in rows:
+        mask = cv2.imread(str(image_path(out, row, mask=True)), cv2.IMREAD_GRAYSCALE)
+        assert mask.shape == (SIDE, SIDE) and (mask >= 128).any()
+    fit = tmp_path / "fit"
+    generate(fit, GenerateConfig(groups=("4B-2D-Uni",), per_group=1, image_size=32, seed=3,
+                                 camera="fit"), progress=False)
+    with pytest.raises(ValueError, match="has no pixels_per_metre"):
+        window_dataset(fit, tmp_path / "fit-window", progress=False)

@@ -117,3 +117,17 @@ def test_evaluate_scene_end_to_end_with_baxter(scene0, tmp_path):
     assert h["successful_placements"] == 1
     assert h["manipulation_success"] == pytest.approx(1 / h["ground_truth_stable"])
     assert summary["vertical"]["successful_placements"] == 0
+
+
+@pytest.mark.slow
+def test_place_stable_tries_the_turned_down_stable_candidates_only(scene0, tmp_path):
+    from goalrl.placement.evaluation import evaluate_scene, summarize
+
+    result = evaluate_scene(scene0, lambda paths: [0.0] * len(paths), tmp_path,
+                            rng=np.random.default_rng(0), max_placements=0, place_stable=True)
+    tried = [o for o in result.outcomes if o.placed is not None]
+    assert tried and all(o.truth and not o.predicted for o in tried)
+    assert len(tried) == sum(o.truth for o in result.outcomes)
+    h = summarize(result)["horizontal"]
+    assert h["successful_placements"] == 0 and h["manipulation_success"] == 0.0  # none predicted
+    assert h["stable_tried"] == h["ground_truth_stable"] and h["stable_placed"] >= 1

@@ -22,6 +22,7 @@ from goalrl.experiments.stability_recipes import (  # noqa: E402
     parse_args,
     scale_of,
 )
+from goalrl.towers.layout import read_index  # noqa: E402
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
 from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
 
@@ -190,17 +191,25 @@ def test_shared_flags_defaults_old_spellings_and_model_choice(capsys) -> None:
     assert "unknown model 'alexnet'; choose one of resnet, vgg" in capsys.readouterr().err
 
 
-def test_single_block_recipe_smoke_trains_on_placement_groups(tmp_path: Path, load_recipe) -> None:
+def test_single_block_recipe_smoke_trains_on_towers_and_placement_groups(
+    tmp_path: Path, load_recipe
+) -> None:
     recipe = load_recipe("single_block_stacking")
     argv = ["--scale", "smoke", "--data-root", str(tmp_path / "data"), "--runs",
             str(tmp_path / "runs"), "--results", str(tmp_path / "results")]
     assert recipe.main(argv) == 0
     payload = json.loads((tmp_path / "results" / "single_block_stacking.json").read_text())
-    assert [r["label"] for r in payload["rows"]][-1] == "all candidates"
+    assert payload["rows"][-1]["label"].startswith("all candidates")
     assert len(payload["rows"]) == 3  # scene 1 H, scene 1 V, all candidates
-    assert sorted(payload["config"]["scenes_found"]) == sorted(PLACEMENT_GROUPS)
-    assert payload["config"]["per_group"] == 4
+    found = payload["config"]["scenes_found"]
+    assert sorted(found["placement"]) == sorted(PLACEMENT_GROUPS)
+    assert sorted(found["towers"]) == sorted(recipe.SOURCES["towers"])
+    assert payload["config"]["per_group"] == 4 and payload["config"]["image_size"] == 128
+    assert "prediction, placement-trained" in payload["rows"][-1]["ours"]
     assert (tmp_path / "results" / "single_block_stacking_scene0.png").stat().st_size > 1000
+    for source in recipe.SOURCES:  # every training mask at the one scale
+        rows = read_index(tmp_path / "data" / f"single-block-{source}-smoke-n4-s0-window")
+        assert {r["pixels_per_metre"] for r in rows} == {8.0}
 
 
 def test_prior_correction_moves_the_threshold_to_one_minus_the_prior(load_recipe) -> None:

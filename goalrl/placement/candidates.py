@@ -150,11 +150,13 @@ def square_crop(masks: Sequence[np.ndarray], margin: float = 0.15) -> list[np.nd
 
 def write_masks(masks: Sequence[np.ndarray], out_dir: str | os.PathLike[str],
                 prefix: str = "candidate") -> list[Path]:
-    """Write bool masks as grey PNGs (255 = foreground), atomically; return the paths in order."""
+    """Write masks (bool, or uint8 grey) as grey PNGs (255 = foreground), atomically; return the
+    paths in order."""
     out = Path(out_dir)
     paths = []
     for i, m in enumerate(masks):
-        ok, buf = cv2.imencode(".png", m.astype(np.uint8) * 255)
+        grey = m.astype(np.uint8) * 255 if m.dtype == bool else m.astype(np.uint8)
+        ok, buf = cv2.imencode(".png", grey)
         if not ok:
             raise ValueError(f"could not encode mask {i}")
         path = out / f"{prefix}_{i:03d}.png"
@@ -172,15 +174,21 @@ def rank(candidates: Sequence[Candidate], scores: Sequence[float]) -> list[tuple
 
 
 def score_candidates(mask: np.ndarray, candidates: Sequence[Candidate], scorer: Scorer,
-                     out_dir: str | os.PathLike[str], crop: bool = True) -> list[float]:
+                     out_dir: str | os.PathLike[str], crop: bool = True,
+                     px_per_m: float | None = None) -> list[float]:
     """P(stable) of each candidate: its mask written under ``out_dir`` and handed to ``scorer``, e.g.
-    ``lambda paths: goalrl.vision.train.predict_images(run_dir, paths, masks=True)``.
+    ``lambda paths: goalrl.vision.predict.predict_images(run_dir, paths, masks=True)``.
 
-    ``crop``: each candidate mask is cut to its own square around structure + block, with the
-    margin of the training renders' auto-framed camera, so the classifier sees every query framed
-    the way it saw its training scenes."""
+    ``px_per_m`` (the image's pixels per training metre) given: each candidate mask goes through
+    ``placement.windows.metric_window``, the one scale and framing of the windowed training data.
+    Else ``crop``: each candidate mask is cut to its own square around structure + block, with the
+    margin of the fit camera (a zoom per query, as the fit-camera training renders were framed)."""
     masks = [candidate_mask(mask, c) for c in candidates]
-    if crop:
+    if px_per_m is not None:
+        from goalrl.placement.windows import metric_window
+
+        masks = [metric_window(m, px_per_m) for m in masks]
+    elif crop:
         masks = [square_crop([m], margin=FRAME_CROP_MARGIN)[0] for m in masks]
     paths = write_masks(masks, out_dir)
     scores = [float(s) for s in scorer(paths)]

@@ -10,7 +10,9 @@ centre-of-mass x, per configuration) and the analytic oracle (grid backend) as a
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +39,8 @@ class CandidateOutcome:
     """One candidate: its pixel placement, world block, P(stable), truths and Baxter's result.
 
     placed: None when not attempted (predicted unstable), else whether an attempt succeeded;
-    logs: Baxter's step logs of all its attempts, one after another.
+    logs: Baxter's step logs of all its attempts, one after another; others: P(stable) by the
+    other classifiers compared (name -> probability).
     """
 
     candidate: Candidate
@@ -48,6 +51,7 @@ class CandidateOutcome:
     placed: bool | None = None
     attempts: int = 0
     logs: list[StepLog] = field(default_factory=list)
+    others: dict[str, float] = field(default_factory=dict)
 
     @property
     def predicted(self) -> bool:
@@ -71,39 +75,73 @@ class SceneOutcome:
 def evaluate_scene(scene: sb.TestScene, scorer: Scorer, out_dir: str | os.PathLike[str],
                    rng: np.random.Generator | None = None, attempts: int = 3,
                    max_placements: int | None = None,
-                   frame_every: int | None = None) -> SceneOutcome:
-    """Candidates of ``scene`` scored by ``scorer``; Baxter places the predicted-stable ones when
-    ``rng`` is given (execution noise), at most ``max_placements`` of them (None: all, in
-    candidate order), grabbing camera frames when ``frame_every`` is set."""
+                   frame_every: int | None = None, others: Mapping[str, Scorer] | None = None,
+                   window: bool = True, place_stable: bool = False) -> SceneOutcome:
+    """Candidates of ``scene`` scored by ``scorer`` (and by each of ``others``, for comparison);
+    Baxter places the predicted-stable ones when ``rng`` is given (execution noise), at most
+    ``max_placements`` of them (None: all, in candidate order), grabbing camera frames when
+    ``frame_every`` is set; ``place_stable``: also the ground-truth-stable ones predicted unstable
+    (the robot's own success rate, beside the paper's metric). ``window``: candidate masks at the
+    one training scale (``placement.windows``); False: each cropped to fit (the fit camera)."""
     mask = foreground_mask(scene.image, scene.background)
     surface = top_surface(mask)
     cands = make_candidates(surface, sb.block_pixels(scene.camera, surface))
-    scores = score_candidates(mask, cands, scorer, out_dir)
+    px = px_per_metre(scene, surface) if window else None
+    scores = score_candidates(mask, cands, scorer, out_dir, px_per_m=px)
     outcomes = [_outcome(scene, c, s) for c, s in zip(cands, scores, strict=True)]
+    for name, other in (others or {}).items():
+        for o, p in zip(outcomes, score_candidates(mask, cands, other, Path(out_dir) / name,
+                                                   px_per_m=px), strict=True):
+            o.others[name] = p
     if rng is not None:
-        _place_predicted(scene.structure, outcomes, rng, attempts, max_placements, frame_every)
+        _place(scene.structure, outcomes, rng, attempts, max_placements, frame_every, place_stable)
     return SceneOutcome(scene.index, surface, outcomes, _com_choice(scene.structure, outcomes),
                         rng is not None)
 
 
+def px_per_metre(scene: sb.TestScene, surface: Surface) -> float:
+    """The test image's pixels per training metre (one block unit) at the stacking surface."""
+    long_px, short_px = sb.block_pixels(scene.camera, surface)
+    return (long_px / sb.LYING[0] + short_px / sb.LYING[2]) / 2
+
+
 def summarize(result: SceneOutcome) -> dict[str, dict[str, float | int | None]]:
-    """Per configuration: prediction / oracle accuracy, mani. success counts and rate, CoM truth."""
+    """Per configuration: prediction / oracle accuracy (and each other classifier's), the paper's
+    manipulation success (successful placements of predicted-stable, ground-truth-stable
+    candidates / ground-truth-stable ones), Baxter's success on the ground-truth-stable ones it
+    tried, the ground-truth-unstable ones that stood where Baxter put them (execution noise moved
+    them onto support; not successes), and the CoM baseline's truth."""
     out: dict[str, dict[str, float | int | None]] = {}
     for config in CONFIGURATIONS:
         rows = [o for o in result.outcomes if o.candidate.configuration == config]
         stable = sum(o.truth for o in rows)
-        success = sum(bool(o.placed) for o in rows) if result.placing else None
+        success = sum(bool(o.placed) and o.predicted and o.truth for o in rows) if (
+            result.placing) else None
+        tried = [o for o in rows if o.truth and o.placed is not None]
         out[config] = {
             "n": len(rows),
-            "prediction_accuracy": float(np.mean([o.predicted == o.truth for o in rows])),
-            "oracle_accuracy": float(np.mean([o.oracle == o.truth for o in rows])),
+            "prediction_accuracy": _accuracy(rows, [o.predicted for o in rows]),
+            "oracle_accuracy": _accuracy(rows, [o.oracle for o in rows]),
+            **{f"prediction_accuracy_{name}": _accuracy(
+                rows, [o.others[name] >= STABLE_THRESHOLD for o in rows]) for name in _others(rows)},
             "ground_truth_stable": stable,
             "attempted": sum(o.placed is not None for o in rows),
             "successful_placements": success,
             "manipulation_success": success / stable if success is not None and stable else None,
+            "stable_tried": len(tried),
+            "stable_placed": sum(bool(o.placed) for o in tried),
+            "unstable_stood": sum(bool(o.placed) and not o.truth for o in rows),
             "com_baseline_stable": int(rows[result.com_choice[config]].truth),
         }
     return out
+
+
+def _accuracy(rows: list[CandidateOutcome], said: list[bool]) -> float:
+    return float(np.mean([s == o.truth for s, o in zip(said, rows, strict=True)]))
+
+
+def _others(rows: list[CandidateOutcome]) -> list[str]:
+    return sorted({name for o in rows for name in o.others})
 
 
 def _outcome(scene: sb.TestScene, cand: Candidate, p_stable: float) -> CandidateOutcome:
@@ -112,12 +150,14 @@ def _outcome(scene: sb.TestScene, cand: Candidate, p_stable: float) -> Candidate
     return CandidateOutcome(cand, block, p_stable, sb.ground_truth(scene.structure, block), oracle)
 
 
-def _place_predicted(structure: Scene, outcomes: list[CandidateOutcome],
-                     rng: np.random.Generator, attempts: int, max_placements: int | None,
-                     frame_every: int | None) -> None:
+def _place(structure: Scene, outcomes: list[CandidateOutcome], rng: np.random.Generator,
+           attempts: int, max_placements: int | None, frame_every: int | None,
+           place_stable: bool) -> None:
     from goalrl.robot.place import place_block  # loads Baxter: only when placing
 
     chosen = [o for o in outcomes if o.predicted][:max_placements]
+    if place_stable:
+        chosen += [o for o in outcomes if o.truth and not o.predicted]
     for o in chosen:
         r = place_block(structure, o.block, rng, attempts=attempts, frame_every=frame_every)
         o.placed, o.attempts = r.success, len(r.attempts)
