@@ -55,13 +55,7 @@ from goalrl.experiments.stability_recipes import (
 )
 from goalrl.placement import scenes as sb
 from goalrl.placement.candidates import CONFIGURATIONS
-from goalrl.placement.evaluation import (
-    STABLE_THRESHOLD,
-    CandidateOutcome,
-    SceneOutcome,
-    evaluate_scene,
-    summarize,
-)
+from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, metrics, summarize
 from goalrl.placement.windows import SIDE, window_dataset
 from goalrl.robot.recording import record_robot
 from goalrl.towers.layout import index_path, read_index
@@ -105,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             results.append(out)
             _figure(scene, out, args.results / f"{NAME}_scene{i}.png")
             print(f"scene {i}: {summarize(out)}")
-    rows = [row for out in results for row in _rows(out, args.train_on)] + [
-        _overall(results, args.train_on)]
+    rows = [row for out in results for row in _rows(out)] + [_overall(results)]
     recording = _record(results, args.results / f"{NAME}.rrd")
     write_results(
         NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
@@ -208,61 +201,45 @@ def _pct(x: Any) -> float | None:
     return None if x is None else round(100 * float(x), 1)
 
 
-def _rows(out: SceneOutcome, train_on: str) -> list[Row]:
+def _rows(out: SceneOutcome) -> list[Row]:
     rows = []
     for k, config in enumerate(CONFIGURATIONS):
         outcomes = [o for o in out.outcomes if o.candidate.configuration == config]
         paper: dict[str, float | None] = {"prediction": PAPER_PRED[out.index][k],
                                           "manipulation": PAPER_MANI[out.index][k]}
-        ours = {**_metrics(outcomes, out.placing),
-                "CoM stable": int(outcomes[out.com_choice[config]].truth)}
-        rows.append(Row(f"scene {out.index + 1} {SHORT[config]} {_count(outcomes, out.placing)}",
-                        ours, paper))
+        m = metrics(outcomes, out.placing)
+        ours = {**_percent(m), "CoM stable": int(outcomes[out.com_choice[config]].truth)}
+        rows.append(Row(f"scene {out.index + 1} {SHORT[config]} {_count(m)}", ours, paper))
     return rows
 
 
-def _overall(results: list[SceneOutcome], train_on: str) -> Row:
-    outcomes = [o for r in results for o in r.outcomes]
-    placing = all(r.placing for r in results)
+def _overall(results: list[SceneOutcome]) -> Row:
+    m = metrics([o for r in results for o in r.outcomes], all(r.placing for r in results))
     paper: dict[str, float | None] = {"prediction": PAPER_OVERALL_PRED}
-    return Row(f"all candidates {_count(outcomes, placing)}", _metrics(outcomes, placing), paper)
+    return Row(f"all candidates {_count(m)}", _percent(m), paper)
 
 
-def _metrics(outcomes: list[CandidateOutcome], placing: bool) -> dict[str, float | None]:
-    """Prediction accuracy and manipulation success (%) of the followed classifier and of each
-    other one (its manipulation counted on the same placements, when every ground-truth-stable
-    candidate was tried), Baxter's success on the ground-truth-stable ones, the oracle's accuracy."""
-    stable = [o for o in outcomes if o.truth]
-    tried = [o for o in stable if o.placed is not None]
-    every = placing and len(tried) == len(stable)
-    out: dict[str, float | None] = {
-        "prediction": _pct(np.mean([o.predicted == o.truth for o in outcomes])),
-        "manipulation": _pct(_mani(stable, lambda o: o.predicted)) if placing else None}
-    for name in sorted({n for o in outcomes for n in o.others}):
-        says = _says(name)
-        out[f"prediction, {name}-trained"] = _pct(np.mean([says(o) == o.truth for o in outcomes]))
-        out[f"manipulation, {name}-trained"] = _pct(_mani(stable, says)) if every else None
-    out["Baxter on stable"] = _pct(np.mean([bool(o.placed) for o in tried])) if tried else None
-    out["oracle"] = _pct(np.mean([o.oracle == o.truth for o in outcomes]))
+def _percent(m: dict[str, Any]) -> dict[str, float | None]:
+    """The table's columns (%) from ``placement.evaluation.metrics``: the followed classifier,
+    each compared one (``<name>-trained``), Baxter on the ground-truth-stable ones, the oracle."""
+    out = {"prediction": _pct(m["prediction_accuracy"]),
+           "manipulation": _pct(m["manipulation_success"])}
+    for key in m:
+        if key.startswith("prediction_accuracy_"):
+            name = key[len("prediction_accuracy_"):]
+            out[f"prediction, {name}-trained"] = _pct(m[key])
+            out[f"manipulation, {name}-trained"] = _pct(m[f"manipulation_success_{name}"])
+    tried = m["stable_tried"]
+    out["Baxter on stable"] = _pct(m["stable_placed"] / tried) if tried else None
+    out["oracle"] = _pct(m["oracle_accuracy"])
     return out
 
 
-def _says(name: str) -> Any:
-    """Whether classifier ``name`` (one of the compared ones) called a candidate stable."""
-    return lambda o: o.others[name] >= STABLE_THRESHOLD
-
-
-def _mani(stable: list[CandidateOutcome], chose: Any) -> float | None:
-    """Successful placements of chosen candidates / ground-truth-stable candidates."""
-    return sum(bool(o.placed) and chose(o) for o in stable) / len(stable) if stable else None
-
-
-def _count(outcomes: list[CandidateOutcome], placing: bool) -> str:
+def _count(m: dict[str, Any]) -> str:
     """'(successful / ground-truth-stable placements)', or '(n stable)' without Baxter."""
-    stable = [o for o in outcomes if o.truth]
-    if not placing:
-        return f"({len(stable)} stable)"
-    return f"({sum(bool(o.placed) and o.predicted for o in stable)}/{len(stable)})"
+    if m["successful_placements"] is None:
+        return f"({m['ground_truth_stable']} stable)"
+    return f"({m['successful_placements']}/{m['ground_truth_stable']})"
 
 
 def _figure(scene: sb.TestScene, out: SceneOutcome, path: Path) -> None:

@@ -10,7 +10,7 @@ centre-of-mass x, per configuration) and the analytic oracle (grid backend) as a
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,42 +106,61 @@ def px_per_metre(scene: sb.TestScene, surface: Surface) -> float:
 
 
 def summarize(result: SceneOutcome) -> dict[str, dict[str, float | int | None]]:
-    """Per configuration: prediction / oracle accuracy (and each other classifier's), the paper's
-    manipulation success (successful placements of predicted-stable, ground-truth-stable
-    candidates / ground-truth-stable ones), Baxter's success on the ground-truth-stable ones it
-    tried, the ground-truth-unstable ones that stood where Baxter put them (execution noise moved
-    them onto support; not successes), and the CoM baseline's truth."""
+    """Per configuration: ``metrics`` of its candidates and the CoM baseline's truth."""
     out: dict[str, dict[str, float | int | None]] = {}
     for config in CONFIGURATIONS:
         rows = [o for o in result.outcomes if o.candidate.configuration == config]
-        stable = sum(o.truth for o in rows)
-        success = sum(bool(o.placed) and o.predicted and o.truth for o in rows) if (
-            result.placing) else None
-        tried = [o for o in rows if o.truth and o.placed is not None]
-        out[config] = {
-            "n": len(rows),
-            "prediction_accuracy": _accuracy(rows, [o.predicted for o in rows]),
-            "oracle_accuracy": _accuracy(rows, [o.oracle for o in rows]),
-            **{f"prediction_accuracy_{name}": _accuracy(
-                rows, [o.others[name] >= STABLE_THRESHOLD for o in rows]) for name in _others(rows)},
-            "ground_truth_stable": stable,
-            "attempted": sum(o.placed is not None for o in rows),
-            "successful_placements": success,
-            "manipulation_success": success / stable if success is not None and stable else None,
-            "stable_tried": len(tried),
-            "stable_placed": sum(bool(o.placed) for o in tried),
-            "unstable_stood": sum(bool(o.placed) and not o.truth for o in rows),
-            "com_baseline_stable": int(rows[result.com_choice[config]].truth),
-        }
+        out[config] = {**metrics(rows, result.placing),
+                       "com_baseline_stable": int(rows[result.com_choice[config]].truth)}
     return out
 
 
-def _accuracy(rows: list[CandidateOutcome], said: list[bool]) -> float:
-    return float(np.mean([s == o.truth for s, o in zip(said, rows, strict=True)]))
+def metrics(outcomes: Sequence[CandidateOutcome], placing: bool) -> dict[str, float | int | None]:
+    """The scores of a set of candidates (one configuration of a scene, or all of them).
+
+    Prediction / oracle accuracy (and ``prediction_accuracy_<name>`` of each other classifier);
+    the paper's manipulation success = successful placements of predicted-stable,
+    ground-truth-stable candidates / ground-truth-stable ones (None without Baxter), and
+    ``manipulation_success_<name>`` on the same placements when every ground-truth-stable
+    candidate was tried (``place_stable``); Baxter's own record on the ground-truth-stable ones it
+    tried (``stable_tried``, ``stable_placed``); ``unstable_stood``: ground-truth-unstable ones
+    that stood where Baxter put them (execution noise moved them onto support; not successes).
+    """
+    stable = [o for o in outcomes if o.truth]
+    tried = [o for o in stable if o.placed is not None]
+    success = _placed(stable, lambda o: o.predicted) if placing else None
+    out: dict[str, float | int | None] = {
+        "n": len(outcomes),
+        "prediction_accuracy": _accuracy(outcomes, lambda o: o.predicted),
+        "oracle_accuracy": _accuracy(outcomes, lambda o: o.oracle),
+        "ground_truth_stable": len(stable),
+        "attempted": sum(o.placed is not None for o in outcomes),
+        "successful_placements": success,
+        "manipulation_success": success / len(stable) if success is not None and stable else None,
+        "stable_tried": len(tried),
+        "stable_placed": sum(bool(o.placed) for o in tried),
+        "unstable_stood": sum(bool(o.placed) and not o.truth for o in outcomes),
+    }
+    every = placing and len(tried) == len(stable) and bool(stable)
+    for name in sorted({n for o in outcomes for n in o.others}):
+        says = _says(name)
+        out[f"prediction_accuracy_{name}"] = _accuracy(outcomes, says)
+        out[f"manipulation_success_{name}"] = _placed(stable, says) / len(stable) if every else None
+    return out
 
 
-def _others(rows: list[CandidateOutcome]) -> list[str]:
-    return sorted({name for o in rows for name in o.others})
+def _says(name: str) -> Callable[[CandidateOutcome], bool]:
+    """Whether the compared classifier ``name`` called a candidate stable."""
+    return lambda o: o.others[name] >= STABLE_THRESHOLD
+
+
+def _accuracy(outcomes: Sequence[CandidateOutcome], said: Callable[[CandidateOutcome], bool]) -> float:
+    return float(np.mean([said(o) == o.truth for o in outcomes]))
+
+
+def _placed(stable: Sequence[CandidateOutcome], chose: Callable[[CandidateOutcome], bool]) -> int:
+    """Ground-truth-stable candidates that ``chose`` picked and Baxter placed."""
+    return sum(bool(o.placed) and chose(o) for o in stable)
 
 
 def _outcome(scene: sb.TestScene, cand: Candidate, p_stable: float) -> CandidateOutcome:
