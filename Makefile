@@ -42,9 +42,12 @@ installed: $(STAMP)
 pytest: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
-# every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt)
+# every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt);
+# results/column/ holds the stability tables rerun on column towers (goalrl.experiments.generator_tables)
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
+	$(BIN)/python -m goalrl.results --check --results results/column
+	$(BIN)/python -m goalrl.experiments.generator_tables --check
 
 test: lint typecheck results-check pytest installed
 
