@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.io import atomic_write_text
-from goalrl.core.results import provenance_line, run_line
+from goalrl.core.results import _fmt, provenance_line, run_line  # _fmt: the tables cell format
 from goalrl.core.tables import markdown_table
 
 DROPPER_DIR = Path("results")
@@ -89,14 +89,14 @@ def _section(spec: Table, drop: dict[str, Any], col: dict[str, Any]) -> list[str
     header = ["", "paper", "dropper", "column"] + (["ceiling dropper", "ceiling column"]
                                                   if ceilings else [])
     values = [r["ours"].get(spec.metric) for rows in (rows_d, rows_c) for r in rows.values()]
-    digits = 1 if any(v is not None and abs(v) > 1 for v in values) else 3  # percent or fraction
+    wide = any(v is not None and abs(v) > 1 for v in values)  # percent (1 decimal) or fraction (3)
     body = []
     for label in labels:
         d, c = rows_d[label], rows_c[label]
-        line = [label, _num(d["paper"].get(spec.paper_key), digits), _cell(d, spec.metric, digits),
-                _cell(c, spec.metric, digits)]
+        line = [label, _fmt(d["paper"].get(spec.paper_key), None, wide), _cell(d, spec.metric, wide),
+                _cell(c, spec.metric, wide)]
         if ceilings:
-            line += [_num(d["ours"].get(CEILING), 1), _num(c["ours"].get(CEILING), 1)]
+            line += [_fmt(d["ours"].get(CEILING), None, True), _fmt(c["ours"].get(CEILING), None, True)]
         body.append(line)
     metric = spec.metric + (f"; the paper's: {spec.paper_metric}" if spec.paper_metric else "")
     return [f"## {drop['title']}", "", f"Metric: {metric}.", "", markdown_table(header, body), "",
@@ -124,14 +124,8 @@ def _rows(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return {row["label"]: row for row in data["rows"]}
 
 
-def _cell(row: dict[str, Any], metric: str, digits: int) -> str:
-    value, spread = row["ours"].get(metric), row.get("spread", {}).get(metric)
-    with_spread = value is not None and spread is not None
-    return _num(value, digits) + (f" ± {spread:.{digits}f}" if with_spread else "")
-
-
-def _num(value: float | None, digits: int) -> str:
-    return "-" if value is None else f"{value:.{digits}f}"
+def _cell(row: dict[str, Any], metric: str, wide: bool) -> str:
+    return _fmt(row["ours"].get(metric), row.get("spread", {}).get(metric), wide)
 
 
 def _data(data: dict[str, Any]) -> str:
