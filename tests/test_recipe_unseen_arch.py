@@ -1,0 +1,40 @@
+"""recipes/target_stacking_unseen_arch.py: CNN cells beside the unseen recipe's reused MLP runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+
+def test_configs_are_the_unseen_recipes_but_the_arch(load_recipe) -> None:
+    unseen, arch = load_recipe("target_stacking_unseen"), load_recipe("target_stacking_unseen_arch")
+    for scale in ("smoke", "default"):
+        assert arch.config_for(scale, "gdqn+pl", 3) == unseen.config_for(scale, "gdqn+pl", 3)
+        assert arch.config_for(scale, "gdqn+pl+w256", 4) == unseen.config_for(scale, "gdqn+pl+w256", 4)
+        cnn = arch.config_for(scale, "gdqn+pl+cnn", 3)
+        assert cnn.arch == "cnn"
+        assert dataclasses.replace(cnn, arch="mlp") == unseen.config_for(scale, "gdqn+pl", 3)
+
+
+def test_recipe_smoke_reuses_the_unseen_runs(tmp_path: Path, load_recipe) -> None:
+    common = ["--scale", "smoke", "--blocks", "2", "--runs", str(tmp_path / "runs"), "--no-progress"]
+    unseen_argv = [*common, "--variants", "gdqn+pl", "--results", str(tmp_path / "a")]
+    assert load_recipe("target_stacking_unseen").main(unseen_argv) == 0
+    # --reuse-only: the MLP cell comes from the unseen recipe's run, the CNN cell is not run yet
+    argv = [*common, "--variants", "gdqn+pl,gdqn+pl+cnn", "--results", str(tmp_path / "b")]
+    assert load_recipe("target_stacking_unseen_arch").main([*argv, "--reuse-only"]) == 0
+    a = json.loads((tmp_path / "a" / "target_stacking_unseen.json").read_text())
+    b = json.loads((tmp_path / "b" / "target_stacking_unseen_arch.json").read_text())
+    assert [r["label"] for r in b["rows"]] == ["2 blocks goal-free bound", "2 blocks GDQN+PL"]
+    assert b["rows"][1]["ours"] == a["rows"][1]["ours"]
+    assert "Not run yet: 2 blocks gdqn+pl+cnn." in b["notes"]
+    assert load_recipe("target_stacking_unseen_arch").main(argv) == 0
+    b = json.loads((tmp_path / "b" / "target_stacking_unseen_arch.json").read_text())
+    assert [r["label"] for r in b["rows"]] == [
+        "2 blocks goal-free bound", "2 blocks GDQN+PL", "2 blocks GDQN+PL+CNN"]
+    cnn = json.loads((tmp_path / "runs" / "target_stacking_unseen_smoke" / "2_blocks_gdqn-pl-cnn"
+                      / "seed0" / "results.json").read_text())
+    assert cnn["config"]["arch"] == "cnn"
+    files = b["provenance"]["code"]["files"]
+    assert {"recipes/target_stacking_unseen.py", "recipes/target_stacking_unseen_arch.py"} <= set(files)
