@@ -5,9 +5,12 @@ steps) on the same env: ours through the batched TorchRL env + Collector, SB3 th
 id ``goalrl/TargetStacking-v0``. Each pair runs at one update rate, the same gradient updates per
 env step and batch size for both: the rate our tables use (16 batches of 128 every 256 env steps,
 ``EnvSpec.updates_per_batch`` of stacking) and SB3's default (one batch of 32 every 4 steps, that is
-64 of 32 every 256). Prints a table with our speed-up per pair; writes bench/results/train.json.
+64 of 32 every 256). Both are timed from their config to a trained model: ours is one ``train``
+call (env and network setup, 2 test epochs, checkpoints and the learning-curve figure included),
+SB3's is ``gym.make`` + ``DQN(...)`` + ``learn``; 200K steps (the tables train 1M) so setup is a
+small share of either. Prints a table with our speed-up per pair; writes bench/results/train.json.
 
-    python bench/train.py --steps 50000
+    python bench/train.py --steps 200000
 """
 
 from __future__ import annotations
@@ -54,12 +57,12 @@ def bench_sb3(steps: int, blocks: int, *, train_freq: int, gradient_steps: int, 
 
     import goalrl.envs.gym  # noqa: F401  (registers the ids)
 
+    tic = time.perf_counter()  # from construction, as ours is timed from its config
     env = gym.make("goalrl/TargetStacking-v0", n_blocks=blocks, flat=True, seed=0)
     model = DQN("MultiInputPolicy", env, policy_kwargs={"net_arch": [64, 64]}, buffer_size=200_000,
                 learning_starts=steps // 100, exploration_fraction=0.2, exploration_final_eps=0.1,
                 train_freq=train_freq, gradient_steps=gradient_steps, batch_size=batch,
                 target_update_interval=1000, seed=0, device="cpu")
-    tic = time.perf_counter()
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - tic
     return {"name": f"SB3 DQN (1 env, {gradient_steps} x {batch} every {train_freq} steps)",
@@ -68,7 +71,7 @@ def bench_sb3(steps: int, blocks: int, *, train_freq: int, gradient_steps: int, 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=50_000)
+    p.add_argument("--steps", type=int, default=200_000)
     p.add_argument("--blocks", type=int, default=2)
     args = p.parse_args()
     set_threads(1)
