@@ -2,7 +2,7 @@
 
 Both at the paper's settings (MLP 2 x 64, replay memory 200K, epsilon 1.0 -> 0.1 over 20 % of the
 steps) on the same env: ours through the batched TorchRL env + Collector, SB3 through the Gymnasium
-id ``goalrl/TargetStacking-v0``. Each pair runs at one update rate, the same gradient updates per
+id ``goalrl/TargetStacking-v1`` (pool v1, TrainConfig's default). Each pair runs at one update rate, the same gradient updates per
 env step and batch size for both: the rate our tables use (16 batches of 128 every 256 env steps,
 ``EnvSpec.updates_per_batch`` of stacking) and SB3's default (one batch of 32 every 4 steps, that is
 64 of 32 every 256). Both are timed from their config to a trained model: ours is one ``train``
@@ -58,7 +58,7 @@ def bench_sb3(steps: int, blocks: int, *, train_freq: int, gradient_steps: int, 
     import goalrl.envs.gym  # noqa: F401  (registers the ids)
 
     tic = time.perf_counter()  # from construction, as ours is timed from its config
-    env = gym.make("goalrl/TargetStacking-v0", n_blocks=blocks, flat=True, seed=0)
+    env = gym.make("goalrl/TargetStacking-v1", n_blocks=blocks, flat=True, seed=0)  # pool v1, as ours
     model = DQN("MultiInputPolicy", env, policy_kwargs={"net_arch": [64, 64]}, buffer_size=200_000,
                 learning_starts=steps // 100, exploration_fraction=0.2, exploration_final_eps=0.1,
                 train_freq=train_freq, gradient_steps=gradient_steps, batch_size=batch,
