@@ -9,7 +9,8 @@ picked by a metric that cannot see the greedy policy's commonest failure, and it
 (the same runs folder and configs; nothing is retrained when they have finished) is tested with
 both its checkpoints, ``best`` and ``final`` (the last epoch), and one is picked per run by SR on
 a validation draw of train structures (seed ``VALIDATION_SEED``; ties keep ``best``). Held-out
-structures never take part in the choice.
+structures never take part in the choice. One extra column (ours, an evaluation aid) wraps the
+picked policy in ``goalrl.agents.loop_guard.LoopGuard``, which breaks the greedy policy's cycles.
 
     python recipes/target_stacking_unseen_checkpoint.py --scale default --seeds 3 [--blocks 3,4]
         [--variants gdqn+pl,gdqn+pl+w256,gdqn+pl+cnn] [--reuse-only]
@@ -27,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # recipes are scripts,
 
 import target_stacking_unseen_arch as arch  # noqa: E402
 
+from goalrl.agents.loop_guard import LoopGuard  # noqa: E402
 from goalrl.agents.policy import load_policy  # noqa: E402
 from goalrl.core.results import Row, write_results  # noqa: E402
 from goalrl.core.threads import set_threads  # noqa: E402
@@ -40,12 +42,15 @@ unseen = arch.unseen
 VALIDATION_SEED = 20_000  # train-split episodes that pick the checkpoint (EVAL_SEED's are reported)
 
 
-def outcomes(run: Path, blocks: int, split: str, episodes: int, which: str, seed: int) -> list[str]:
-    """Outcome of the first episode of each of ``episodes`` envs of ``split`` under a checkpoint."""
+def outcomes(run: Path, blocks: int, split: str, episodes: int, which: str, seed: int,
+             guard: bool = False) -> list[str]:
+    """Outcome of the first episode of each of ``episodes`` envs of ``split`` under a checkpoint
+    (``guard``: wrapped in ``LoopGuard``)."""
     env = make_env("stacking-unseen", n_blocks=blocks, batch_size=[episodes], seed=seed,
                    extra={"split": split})
+    policy = load_policy(run, which)
     try:
-        return first_outcomes(load_policy(run, which), env)
+        return first_outcomes(LoopGuard(policy) if guard else policy, env)
     finally:
         env.close()
 
@@ -60,6 +65,7 @@ class RunTest:
 
     validation: dict[str, float]
     held_out: dict[str, list[str]]
+    """outcomes per checkpoint, and "guarded": the picked one wrapped in LoopGuard"""
     train_sr: float
     picked: str
 
@@ -70,6 +76,7 @@ def evaluate_run(run: Path, blocks: int, episodes: int) -> RunTest:
            for w in ("best", "final")}
     picked = "final" if val["final"] > val["best"] else "best"
     held = {w: outcomes(run, blocks, "test", episodes, w, unseen.EVAL_SEED) for w in ("best", "final")}
+    held["guarded"] = outcomes(run, blocks, "test", episodes, picked, unseen.EVAL_SEED, guard=True)
     train = success_rate(outcomes(run, blocks, "train", episodes, picked, unseen.EVAL_SEED))
     return RunTest(val, held, train, picked)
 
@@ -81,6 +88,7 @@ def cell_row(label: str, tests: list[RunTest]) -> Row:
     per = {"held-out SR, best epoch": [success_rate(t.held_out["best"]) for t in tests],
            "held-out SR, final": [success_rate(t.held_out["final"]) for t in tests],
            "held-out SR, picked": [success_rate(t.held_out[t.picked]) for t in tests],
+           "held-out SR, picked + loop guard": [success_rate(t.held_out["guarded"]) for t in tests],
            "train SR, picked": [t.train_sr for t in tests],
            "held-out time-outs, picked": [t.held_out[t.picked].count("truncated")
                                           / len(t.held_out[t.picked]) for t in tests]}
@@ -138,8 +146,12 @@ def _notes(scale: str, missing: list[str]) -> str:
             f"'held-out SR' / 'train SR': the first episode of each of {episodes} envs of that "
             f"split (seed {unseen.EVAL_SEED}, as in the unseen and arch recipes), rolled greedily. "
             "'held-out time-outs': the share of held-out episodes that hit the time limit (the "
-            "greedy policy loops), which a test epoch of the training run cannot count. The paper "
-            "has no such experiment.")
+            "greedy policy loops), which a test epoch of the training run cannot count. '+ loop "
+            "guard' (ours, an evaluation aid): the picked policy wrapped in "
+            "goalrl.agents.loop_guard.LoopGuard, which never repeats an action from an "
+            "observation it already took it from in the episode (a certain cycle in this "
+            "deterministic env); every other column is the plain greedy policy. The paper has no "
+            "such experiment.")
     return text + (f" Not run yet: {', '.join(missing)}." if missing else "")
 
 
