@@ -8,9 +8,10 @@ env step and batch size for both: the rate our tables use (16 batches of 128 eve
 64 of 32 every 256). Both are timed from their config to a trained model: ours is one ``train``
 call (env and network setup, 2 test epochs, checkpoints and the learning-curve figure included),
 SB3's is ``gym.make`` + ``DQN(...)`` + ``learn``; 200K steps (the tables train 1M) so setup is a
-small share of either. Prints a table with our speed-up per pair; writes bench/results/train.json.
+small share of either. ``--envs`` adds rows of ours with more envs at the same update rate per
+env step (the tables use 64). Prints a table with our speed-up per pair; writes bench/results/train.json.
 
-    python bench/train.py --steps 200000
+    python bench/train.py --steps 200000 [--envs 64,256,1024]
 """
 
 from __future__ import annotations
@@ -38,15 +39,17 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def bench_gdqn(steps: int, blocks: int, *, updates: int, batch: int) -> dict[str, float | str]:
-    """Our trainer: 2 epochs, a tiny test epoch, so the time is training."""
+def bench_gdqn(steps: int, blocks: int, *, updates: int, batch: int, envs: int = 64) -> dict[str, float | str]:
+    """Our trainer: 2 epochs, a tiny test epoch, so the time is training. ``envs`` envs, 4 steps
+    each per collector batch, ``updates`` learner steps per 256 env steps (the same rate)."""
     cfg = TrainConfig(env="stacking", blocks=blocks, steps=steps, epochs=2, test_steps=64,
-                      buffer_size=200_000, updates_per_batch=updates, batch_size=batch, logger="none")
+                      buffer_size=200_000, updates_per_batch=updates * envs // 64, batch_size=batch,
+                      n_envs=envs, frames_per_batch=4 * envs, logger="none")
     with tempfile.TemporaryDirectory() as tmp:
         tic = time.perf_counter()
         train(cfg, tmp, progress=False)
         wall = time.perf_counter() - tic
-    return {"name": f"goalrl GDQN (64 envs, {updates} x {batch} every 256 steps)", "steps": steps,
+    return {"name": f"goalrl GDQN ({envs} envs, {updates} x {batch} every 256 steps)", "steps": steps,
             "wall_s": wall, "steps_per_s": steps / wall, "peak_rss_mb": peak_rss_mb()}
 
 
@@ -73,24 +76,30 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=200_000)
     p.add_argument("--blocks", type=int, default=2)
+    p.add_argument("--envs", default="64", help="comma-separated env counts of ours (the tables: 64)")
     args = p.parse_args()
+    envs = [int(n) for n in args.envs.split(",")]
+    if any(n < 1 or 64 % n and n % 64 for n in envs):
+        p.error(f"--envs: each count must divide 64 or be a multiple of it, got {args.envs}")
     set_threads(1)
     rows, pairs = [], []
     for updates, batch, sb3_freq, sb3_steps in RATES:  # (ours per 256 steps, SB3's train_freq)
-        ours = bench_gdqn(args.steps, args.blocks, updates=updates, batch=batch)
+        ours = [bench_gdqn(args.steps, args.blocks, updates=updates, batch=batch, envs=n) for n in envs]
         sb3 = bench_sb3(args.steps, args.blocks, train_freq=sb3_freq, gradient_steps=sb3_steps, batch=batch)
-        rows += [ours, sb3]
-        pairs.append({"updates_per_256_steps": updates, "batch": batch,
-                      "speedup": ours["steps_per_s"] / sb3["steps_per_s"]})
+        rows += [*ours, sb3]
+        pairs += [{"updates_per_256_steps": updates, "batch": batch, "envs": n,
+                   "speedup": o["steps_per_s"] / sb3["steps_per_s"]} for n, o in zip(envs, ours, strict=True)]
     print(f"{'trainer':<48} {'steps/s':>9} {'wall s':>8} {'peak MB':>8}")
     for r in rows:
         print(f"{r['name']:<48} {r['steps_per_s']:>9.0f} {r['wall_s']:>8.1f} {r['peak_rss_mb']:>8.0f}")
     for pair in pairs:
-        print(f"{pair['updates_per_256_steps']} x {pair['batch']} per 256 steps: goalrl / SB3 = {pair['speedup']:.1f}x")
+        print(f"{pair['updates_per_256_steps']} x {pair['batch']} per 256 steps, {pair['envs']} envs: "
+              f"goalrl / SB3 = {pair['speedup']:.1f}x")
     payload = {"bench": "train", "blocks": args.blocks, "steps": args.steps, "threads": 1,
                "rows": rows, "pairs": pairs, "provenance": provenance(cells=False),
                "note": "peak RSS is of the whole process, cumulative over rows; the tables train at "
-                       "16 x 128 per 256 steps"}
+                       "16 x 128 per 256 steps with 64 envs; more envs keep the update rate per env "
+                       "step (updates per batch scaled with the batch)"}
     atomic_write_text(OUT, json.dumps(payload, indent=2))
     return 0
 
