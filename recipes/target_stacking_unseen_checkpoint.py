@@ -28,31 +28,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # recipes are scripts,
 
 import target_stacking_unseen_arch as arch  # noqa: E402
 
-from goalrl.agents.loop_guard import LoopGuard  # noqa: E402
-from goalrl.agents.policy import load_policy  # noqa: E402
 from goalrl.core.results import Row, write_results  # noqa: E402
 from goalrl.core.threads import set_threads  # noqa: E402
-from goalrl.envs import make_env  # noqa: E402
+from goalrl.experiments.evaluate import evaluate_checkpoint  # noqa: E402
 from goalrl.experiments.parser import recipe_parser  # noqa: E402
 from goalrl.experiments.runs import run_dir, run_grid  # noqa: E402
-from goalrl.robot.episode import first_outcomes  # noqa: E402
 
 NAME = "target_stacking_unseen_checkpoint"
 unseen = arch.unseen
 VALIDATION_SEED = 20_000  # train-split episodes that pick the checkpoint (EVAL_SEED's are reported)
 
 
-def outcomes(run: Path, blocks: int, split: str, episodes: int, which: str, seed: int,
-             guard: bool = False) -> list[str]:
+def outcomes(run: Path, split: str, episodes: int, which: str, seed: int, guard: bool = False) -> list[str]:
     """Outcome of the first episode of each of ``episodes`` envs of ``split`` under a checkpoint
     (``guard``: wrapped in ``LoopGuard``)."""
-    env = make_env("stacking-unseen", n_blocks=blocks, batch_size=[episodes], seed=seed,
-                   extra={"split": split})
-    policy = load_policy(run, which)
-    try:
-        return first_outcomes(LoopGuard(policy) if guard else policy, env)
-    finally:
-        env.close()
+    return evaluate_checkpoint(run, which=which, episodes=episodes, seed=seed, split=split,
+                               guard=guard).outcomes
 
 
 def success_rate(found: list[str]) -> float:
@@ -70,14 +61,14 @@ class RunTest:
     picked: str
 
 
-def evaluate_run(run: Path, blocks: int, episodes: int) -> RunTest:
+def evaluate_run(run: Path, episodes: int) -> RunTest:
     """Pick ``run``'s checkpoint on validation train episodes, then test both on held-out ones."""
-    val = {w: success_rate(outcomes(run, blocks, "train", episodes, w, VALIDATION_SEED))
+    val = {w: success_rate(outcomes(run, "train", episodes, w, VALIDATION_SEED))
            for w in ("best", "final")}
     picked = "final" if val["final"] > val["best"] else "best"
-    held = {w: outcomes(run, blocks, "test", episodes, w, unseen.EVAL_SEED) for w in ("best", "final")}
-    held["guarded"] = outcomes(run, blocks, "test", episodes, picked, unseen.EVAL_SEED, guard=True)
-    train = success_rate(outcomes(run, blocks, "train", episodes, picked, unseen.EVAL_SEED))
+    held = {w: outcomes(run, "test", episodes, w, unseen.EVAL_SEED) for w in ("best", "final")}
+    held["guarded"] = outcomes(run, "test", episodes, picked, unseen.EVAL_SEED, guard=True)
+    train = success_rate(outcomes(run, "train", episodes, picked, unseen.EVAL_SEED))
     return RunTest(val, held, train, picked)
 
 
@@ -122,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             missing.append(label)
             continue
         rows.append(cell_row(f"{n} blocks {v.upper()}",
-                             [evaluate_run(run_dir(root, label, k), n, episodes) for k in seeds]))
+                             [evaluate_run(run_dir(root, label, k), episodes) for k in seeds]))
         print(f"{label}: held-out SR best {rows[-1].ours['held-out SR, best epoch']:.3f}, final "
               f"{rows[-1].ours['held-out SR, final']:.3f}, picked {rows[-1].ours['held-out SR, picked']:.3f}")
     write_results(NAME, rows, title="Target stacking on unseen structures: best-epoch vs final "

@@ -37,7 +37,7 @@ def test_smoke_tests_both_checkpoints_of_the_arch_runs(tmp_path: Path, load_reci
     # the arch (and unseen) recipe's runs folder and cell: its best-epoch held-out SR is theirs
     run = tmp_path / "runs" / "target_stacking_unseen_smoke" / "2_blocks_gdqn-pl" / "seed0"
     assert row["ours"]["held-out SR, best epoch"] == recipe.unseen.split_sr(run, 2, "test", 8)
-    tested = recipe.evaluate_run(run, 2, 8)
+    tested = recipe.evaluate_run(run, 8)
     assert tested.picked == ("final" if tested.validation["final"] > tested.validation["best"]
                              else "best")
     picked = row["ours"]["seeds picking final (share)"]

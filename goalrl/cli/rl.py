@@ -1,4 +1,5 @@
-"""CLI: ``goalrl rl train`` (GDQN / DQN training run) and ``goalrl replay FILE.rrd``."""
+"""CLI: ``goalrl rl train`` (GDQN / DQN training run), ``goalrl rl eval RUN`` (a checkpoint on fresh
+episodes) and ``goalrl replay FILE.rrd``."""
 
 from __future__ import annotations
 
@@ -24,11 +25,12 @@ RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules add
 
 
 def register(subparsers: Any) -> None:
-    """Add ``rl train`` and ``replay`` to the ``goalrl`` parser."""
+    """Add ``rl train``, ``rl eval`` and ``replay`` to the ``goalrl`` parser."""
     rl = subparsers.add_parser("rl", help="goal-conditioned reinforcement learning (GDQN)")
     rl_sub = rl.add_subparsers(dest="rl_command", metavar="RL_COMMAND")
     RL_SUBPARSERS["rl"] = rl_sub
     _add_train(rl_sub)
+    _add_eval(rl_sub)
     replay = subparsers.add_parser("replay", help="open (or summarize) a rerun recording")
     replay.add_argument("file", help="a .rrd file written by --record")
     replay.add_argument("--print", action="store_true", help="summarize even where a display exists")
@@ -92,6 +94,45 @@ def train_command(args: argparse.Namespace) -> int:
             raise finished_elsewise(args.out)
     set_threads()
     _print_results(train(cfg, args.out, progress=not args.no_progress), args.out)
+    return 0
+
+
+def _add_eval(rl_sub: Any) -> None:
+    p = rl_sub.add_parser("eval", help="roll a finished run's checkpoint greedily on fresh episodes "
+                          "of its stacking env")
+    p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
+    p.add_argument("--checkpoint", choices=("best", "final"), default="best",
+                   help="best test epoch (the paper's) or the last epoch")
+    p.add_argument("--episodes", type=int, default=300, help="envs, one episode each")
+    p.add_argument("--seed", type=int, default=10_000, help="seed of the episodes (the unseen recipes')")
+    p.add_argument("--split", choices=("train", "test"), default=None,
+                   help="stacking-unseen: its train or held-out structures (default: the run's)")
+    p.add_argument("--loop-guard", action="store_true",
+                   help="never repeat an action from an observation (goalrl.agents.loop_guard, ours)")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE")
+    p.set_defaults(func=eval_command)
+
+
+def eval_command(args: argparse.Namespace) -> int:
+    """Handler of ``goalrl rl eval``: SR and the outcome counts of the first episode per env."""
+    import json
+
+    from goalrl.core.threads import set_threads
+    from goalrl.experiments.evaluate import evaluate_checkpoint
+
+    set_threads()
+    ev = evaluate_checkpoint(args.run, which=args.checkpoint, episodes=args.episodes, seed=args.seed,
+                             split=args.split, guard=args.loop_guard)
+    counts = ev.counts()
+    where = f", {args.split} structures" if args.split else ""
+    guard = ", loop guard" if args.loop_guard else ""
+    print(f"success_rate {ev.success_rate:.3f} over {args.episodes} episodes ({args.checkpoint} "
+          f"checkpoint{where}{guard}): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    if args.json:
+        payload = {"run": args.run, "checkpoint": args.checkpoint, "episodes": args.episodes,
+                   "seed": args.seed, "split": args.split, "loop_guard": args.loop_guard,
+                   "success_rate": ev.success_rate, "counts": counts}
+        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
     return 0
 
 

@@ -1,0 +1,91 @@
+"""Greedy evaluation of a finished run's checkpoint on fresh episodes of its own env (stacking envs).
+
+``evaluate_checkpoint(run)`` rebuilds the env the run trained on from the config stored in its
+checkpoint (``goalrl.envs.registry.make_env_from_config``: blocks, backend, pool, time limit),
+with ``episodes`` envs seeded by ``seed``, and rolls the checkpoint's greedy policy (optionally
+wrapped in ``goalrl.agents.loop_guard.LoopGuard``) until every env's first episode has ended
+(``goalrl.robot.episode.first_outcomes``). ``split`` picks the train or held-out structures of
+``stacking-unseen``. This is what ``goalrl rl eval RUN`` prints and what the unseen recipes
+measure; the training run's own test epochs count only the episodes that end inside a step
+budget, so the two can differ (docs/agents.md).
+
+    ev = evaluate_checkpoint("runs/x/seed0", which="final", episodes=300, split="test")
+    ev.success_rate, ev.counts()      # 0.913, {'success': 274, 'wrong': 0, ...}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end with an outcome
+SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
+DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
+
+
+@dataclass
+class Evaluation:
+    """The first episode's outcome in each env (``goalrl.robot.episode.OUTCOMES``)."""
+
+    outcomes: list[str]
+
+    @property
+    def success_rate(self) -> float:
+        return self.counts()["success"] / len(self.outcomes)
+
+    def counts(self) -> dict[str, int]:
+        from goalrl.robot.episode import OUTCOMES
+
+        return {o: self.outcomes.count(o) for o in OUTCOMES}
+
+
+def checkpoint_config(run: str | Path, which: str = "best") -> Any:
+    """The ``TrainConfig`` stored in ``run``'s checkpoint (FileNotFoundError / ValueError as
+    ``load_policy`` raises them)."""
+    import torch
+
+    from goalrl.agents.config import from_dict
+    from goalrl.agents.policy import CHECKPOINTS
+
+    if which not in CHECKPOINTS:
+        raise ValueError(f"unknown checkpoint {which!r}; choose best or final")
+    path = Path(run) / CHECKPOINTS[which]
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    return from_dict(torch.load(path, map_location="cpu", weights_only=False)["config"])
+
+
+def eval_config(cfg: Any, split: str | None) -> Any:
+    """``cfg`` with ``split`` set; ValueError for a non-stacking env or a split it does not have."""
+    if cfg.env not in STACKING_ENVS:
+        raise ValueError(f"evaluation needs a stacking env ({', '.join(STACKING_ENVS)}); this run "
+                         f"trained on {cfg.env}")
+    if split is None:
+        return cfg
+    if cfg.env != "stacking-unseen":
+        raise ValueError(f"--split picks the structures of stacking-unseen; this run trained on {cfg.env}")
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; choose train or test")
+    return dataclasses.replace(cfg, extra={**cfg.extra, "split": split})
+
+
+def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int = 300,
+                        seed: int = DEFAULT_SEED, split: str | None = None,
+                        guard: bool = False) -> Evaluation:
+    """Roll ``run``'s ``which`` checkpoint greedily over the first episode of ``episodes`` envs."""
+    from goalrl.agents.loop_guard import LoopGuard
+    from goalrl.agents.policy import load_policy
+    from goalrl.envs.registry import make_env_from_config
+    from goalrl.robot.episode import first_outcomes
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    cfg = eval_config(checkpoint_config(run, which), split)
+    policy = load_policy(run, which)
+    env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)
+    try:
+        return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env))
+    finally:
+        env.close()
