@@ -79,8 +79,8 @@ def main() -> int:
     p.add_argument("--envs", default="64", help="comma-separated env counts of ours (the tables: 64)")
     args = p.parse_args()
     envs = [int(n) for n in args.envs.split(",")]
-    if any(n < 1 or 64 % n and n % 64 for n in envs):
-        p.error(f"--envs: each count must divide 64 or be a multiple of it, got {args.envs}")
+    if any(n < 4 or n % 4 for n in envs):  # 16 updates per 256 steps: envs / 4 per batch of 4 x envs
+        p.error(f"--envs: each count must be a positive multiple of 4, got {args.envs}")
     set_threads(1)
     rows, pairs = [], []
     for updates, batch, sb3_freq, sb3_steps in RATES:  # (ours per 256 steps, SB3's train_freq)

@@ -30,7 +30,7 @@ import target_stacking_unseen_arch as arch  # noqa: E402
 
 from goalrl.core.results import Row, write_results  # noqa: E402
 from goalrl.core.threads import set_threads  # noqa: E402
-from goalrl.experiments.evaluate import evaluate_checkpoint  # noqa: E402
+from goalrl.experiments.evaluate import Evaluation, evaluate_checkpoint  # noqa: E402
 from goalrl.experiments.parser import recipe_parser  # noqa: E402
 from goalrl.experiments.runs import run_dir, run_grid  # noqa: E402
 
@@ -39,50 +39,42 @@ unseen = arch.unseen
 VALIDATION_SEED = 20_000  # train-split episodes that pick the checkpoint (EVAL_SEED's are reported)
 
 
-def outcomes(run: Path, split: str, episodes: int, which: str, seed: int, guard: bool = False) -> list[str]:
-    """Outcome of the first episode of each of ``episodes`` envs of ``split`` under a checkpoint
-    (``guard``: wrapped in ``LoopGuard``)."""
-    return evaluate_checkpoint(run, which=which, episodes=episodes, seed=seed, split=split,
-                               guard=guard).outcomes
-
-
-def success_rate(found: list[str]) -> float:
-    return sum(o == "success" for o in found) / len(found)
-
-
 @dataclass
 class RunTest:
     """One run's checkpoints on the validation draw, the held-out split and the train split."""
 
     validation: dict[str, float]
-    held_out: dict[str, list[str]]
-    """outcomes per checkpoint, and "guarded": the picked one wrapped in LoopGuard"""
+    """SR of each checkpoint on the validation episodes (train structures)"""
+    held_out: dict[str, Evaluation]
+    """per checkpoint, and "guarded": the picked one wrapped in LoopGuard"""
     train_sr: float
     picked: str
 
 
 def evaluate_run(run: Path, episodes: int) -> RunTest:
     """Pick ``run``'s checkpoint on validation train episodes, then test both on held-out ones."""
-    val = {w: success_rate(outcomes(run, "train", episodes, w, VALIDATION_SEED))
-           for w in ("best", "final")}
+    def ev(split: str, which: str, seed: int, guard: bool = False) -> Evaluation:
+        return evaluate_checkpoint(run, which=which, episodes=episodes, seed=seed, split=split,
+                                   guard=guard)
+
+    val = {w: ev("train", w, VALIDATION_SEED).success_rate for w in ("best", "final")}
     picked = "final" if val["final"] > val["best"] else "best"
-    held = {w: outcomes(run, "test", episodes, w, unseen.EVAL_SEED) for w in ("best", "final")}
-    held["guarded"] = outcomes(run, "test", episodes, picked, unseen.EVAL_SEED, guard=True)
-    train = success_rate(outcomes(run, "train", episodes, picked, unseen.EVAL_SEED))
-    return RunTest(val, held, train, picked)
+    held = {w: ev("test", w, unseen.EVAL_SEED) for w in ("best", "final")}
+    held["guarded"] = ev("test", picked, unseen.EVAL_SEED, guard=True)
+    return RunTest(val, held, ev("train", picked, unseen.EVAL_SEED).success_rate, picked)
 
 
 def cell_row(label: str, tests: list[RunTest]) -> Row:
     """Held-out SR of each checkpoint and of the picked one (mean ± std over seeds)."""
     import numpy as np
 
-    per = {"held-out SR, best epoch": [success_rate(t.held_out["best"]) for t in tests],
-           "held-out SR, final": [success_rate(t.held_out["final"]) for t in tests],
-           "held-out SR, picked": [success_rate(t.held_out[t.picked]) for t in tests],
-           "held-out SR, picked + loop guard": [success_rate(t.held_out["guarded"]) for t in tests],
+    per = {"held-out SR, best epoch": [t.held_out["best"].success_rate for t in tests],
+           "held-out SR, final": [t.held_out["final"].success_rate for t in tests],
+           "held-out SR, picked": [t.held_out[t.picked].success_rate for t in tests],
+           "held-out SR, picked + loop guard": [t.held_out["guarded"].success_rate for t in tests],
            "train SR, picked": [t.train_sr for t in tests],
-           "held-out time-outs, picked": [t.held_out[t.picked].count("truncated")
-                                          / len(t.held_out[t.picked]) for t in tests]}
+           "held-out time-outs, picked": [t.held_out[t.picked].counts()["truncated"]
+                                          / len(t.held_out[t.picked].outcomes) for t in tests]}
     ours = {k: float(np.mean(v)) for k, v in per.items()}
     ours["seeds picking final (share)"] = sum(t.picked == "final" for t in tests) / len(tests)
     spread = {k: float(np.std(v)) for k, v in per.items()} if len(tests) > 1 else {}

@@ -42,5 +42,5 @@ def test_smoke_tests_both_checkpoints_of_the_arch_runs(tmp_path: Path, load_reci
                              else "best")
     picked = row["ours"]["seeds picking final (share)"]
     assert picked == (tested.picked == "final")
-    assert row["ours"]["held-out SR, picked"] == recipe.success_rate(tested.held_out[tested.picked])
+    assert row["ours"]["held-out SR, picked"] == tested.held_out[tested.picked].success_rate
     assert "recipes/target_stacking_unseen_checkpoint.py" in _table(tmp_path)["provenance"]["code"]["files"]

@@ -42,18 +42,13 @@ class Evaluation:
 
 
 def checkpoint_config(run: str | Path, which: str = "best") -> Any:
-    """The ``TrainConfig`` stored in ``run``'s checkpoint (FileNotFoundError / ValueError as
-    ``load_policy`` raises them)."""
+    """The ``TrainConfig`` stored in ``run``'s ``which`` checkpoint (``load_policy`` checks both)."""
     import torch
 
     from goalrl.agents.config import from_dict
     from goalrl.agents.policy import CHECKPOINTS
 
-    if which not in CHECKPOINTS:
-        raise ValueError(f"unknown checkpoint {which!r}; choose best or final")
     path = Path(run) / CHECKPOINTS[which]
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
     return from_dict(torch.load(path, map_location="cpu", weights_only=False)["config"])
 
 
@@ -82,8 +77,8 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
     cfg = eval_config(checkpoint_config(run, which), split)
-    policy = load_policy(run, which)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)
     try:
         return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env))
