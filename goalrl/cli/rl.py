@@ -109,7 +109,7 @@ def _add_eval(rl_sub: Any) -> None:
                    help="stacking-unseen: its train or held-out structures (default: the run's)")
     p.add_argument("--loop-guard", action="store_true",
                    help="never repeat an action from an observation (goalrl.agents.loop_guard, ours)")
-    p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE (default: print only)")
     p.set_defaults(func=eval_command)
 
 
