@@ -98,14 +98,16 @@ def train_command(args: argparse.Namespace) -> int:
 
 
 def _add_eval(rl_sub: Any) -> None:
+    from goalrl.experiments.evaluate import DEFAULT_SEED, SPLITS  # torch-free at import
+
     p = rl_sub.add_parser("eval", help="roll a finished run's checkpoint greedily on fresh episodes "
                           "of its stacking env")
     p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
     p.add_argument("--checkpoint", choices=("best", "final"), default="best",
                    help="best test epoch (the paper's) or the last epoch")
     p.add_argument("--episodes", type=int, default=300, help="envs, one episode each")
-    p.add_argument("--seed", type=int, default=10_000, help="seed of the episodes (the unseen recipes')")
-    p.add_argument("--split", choices=("train", "test"), default=None,
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the episodes (the unseen recipes')")
+    p.add_argument("--split", choices=SPLITS, default=None,
                    help="stacking-unseen: its train or held-out structures (default: the run's)")
     p.add_argument("--loop-guard", action="store_true",
                    help="never repeat an action from an observation (goalrl.agents.loop_guard, ours)")
