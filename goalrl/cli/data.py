@@ -34,6 +34,28 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="local (process pool) | ray (RAY_ADDRESS or a local Ray) (default: local)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_generate)
+    _register_view(data_sub)
+
+
+def _register_view(data_sub: argparse._SubParsersAction) -> None:
+    p = data_sub.add_parser(
+        "view",
+        help="draw a finished dataset's scenes again from another camera (same labels, no physics)",
+        description="Render every scene of SRC from another front camera into a new dataset "
+                    "(goalrl.towers.views; images and masks, no after frames).",
+    )
+    p.add_argument("src", help="a dataset folder written by `goalrl data generate`")
+    p.add_argument("--out", required=True, help="output folder (new or empty)")
+    p.add_argument("--elevation", type=float, default=12.0,
+                   help="camera elevation above the horizontal, degrees (default: 12, the "
+                        "generator's)")
+    p.add_argument("--window", type=float, default=None,
+                   help="metres seen across the image at the tower's centre, the same for every "
+                        "scene (default: None, the generator's fixed field of view)")
+    p.add_argument("--image-size", type=int, default=128, help="image side, px (default: 128)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_view)
 
 
 def run_generate(args: argparse.Namespace) -> int:
@@ -44,4 +66,14 @@ def run_generate(args: argparse.Namespace) -> int:
     report = generate(args.out, config, args.workers, args.executor, progress=not args.no_progress)
     print(f"{report.root}: {report.built} scenes built, {report.resumed} already there")
     print(json.dumps(report.summary["groups"], indent=1))
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    from goalrl.towers.views import View, render_view
+
+    view = View(elevation_deg=args.elevation, window_m=args.window)
+    n = render_view(args.src, args.out, view, args.image_size, args.workers,
+                    progress=not args.no_progress)
+    print(f"{args.out}: {n} scenes drawn from view {view.name} at {args.image_size} px")
     return 0
