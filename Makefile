@@ -43,10 +43,12 @@ pytest: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 # every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt);
-# results/column/ holds the stability tables rerun on column towers (goalrl.experiments.generator_tables)
+# results/column/ holds the stability tables rerun on column towers (goalrl.experiments.generator_tables);
+# results/views-data/ the camera-view study at 4000 scenes per group (docs/vision.md)
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
 	$(BIN)/python -m goalrl.results --check --results results/column
+	$(BIN)/python -m goalrl.results --check --results results/views-data
 	$(BIN)/python -m goalrl.experiments.generator_tables --check
 
 test: lint typecheck results-check pytest installed
