@@ -44,11 +44,14 @@ pytest: $(STAMP) browser
 
 # every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt);
 # results/column/ holds the stability tables rerun on column towers (goalrl.experiments.generator_tables);
-# results/views-data/ the camera-view study at 4000 scenes per group (docs/vision.md)
+# results/views-data/ the camera-view study at 4000 scenes per group, results/resolution-data/ and
+# results/resolution-seed1/ the resolution study at 4000 scenes and with training seed 1 (docs/vision.md)
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
 	$(BIN)/python -m goalrl.results --check --results results/column
 	$(BIN)/python -m goalrl.results --check --results results/views-data
+	$(BIN)/python -m goalrl.results --check --results results/resolution-data
+	$(BIN)/python -m goalrl.results --check --results results/resolution-seed1
 	$(BIN)/python -m goalrl.experiments.generator_tables --check
 
 test: lint typecheck results-check pytest installed
