@@ -4,7 +4,8 @@
         [--runs DIR] [--results DIR]
 
 Every recipe: ``--scale``, ``--runs``, ``--results``, ``--executor``, ``--workers``,
-``--no-progress``. Seed sweeps (the RL tables) add ``--seeds N`` and ``--reuse-only``; single-seed
+``--no-progress`` and ``--fingerprint`` (the cells of ``--scale`` at a tiny budget, never
+reusing a finished run: ``goalrl.core.fingerprint``). Seed sweeps (the RL tables) add ``--seeds N`` and ``--reuse-only``; single-seed
 recipes ``--seed S``; the stability recipes the dataset and model flags (``--data``,
 ``--data-root``, ``--model``, ``--threads``, ``--reuse``, ``--per-group``, ``--epochs``). Recipe
 specific flags are added to the returned parser.
@@ -37,6 +38,9 @@ def recipe_parser(
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="cells (and dataset scenes) at once; 1 = one after another in-process")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--fingerprint", action="store_true",
+                   help="the cells of --scale at a tiny budget (steps, epochs, scenes, episodes cut): "
+                        "the behaviour fingerprint that `python -m goalrl.results --check` replays")
     if seeds:
         p.add_argument("--seeds", type=int, default=3, metavar="N", help="seeds 0..N-1 per cell (>= 3 for a spread)")
         p.add_argument("--reuse-only", action="store_true",
