@@ -10,13 +10,13 @@ from pathlib import Path
 import pytest
 
 from goalrl.core.provenance import code_changes, digest, hash_files, note_code
+from goalrl.results import main
 from goalrl.core.results import (
     LEGACY_FILE,
     NO_PROVENANCE,
     README_BEGIN,
     README_END,
     Row,
-    main,
     render,
     render_md,
     summary,
@@ -125,13 +125,14 @@ def test_check_fails_naming_the_results_whose_code_changed(tmp_path: Path, capsy
     root, js = _repo_copy(tmp_path)
     assert _check(root, capsys) == (0, f"ok {js} (code "
                                        f"{json.loads(js.read_text())['provenance']['code']['sha256'][:12]})\n"
-                                       "results check: 1 verified, 0 without provenance (allowed by "
+                                       "results check: 1 verified (0 by replay), 0 without provenance (allowed by "
                                        f"{LEGACY_FILE}, NOT verified), 0 failed\n")
     edited = root / "goalrl" / "core" / "results.py"
     edited.write_text(edited.read_text() + "\n# an edit\n")
     code, out = _check(root, capsys)
     assert code == 1
-    assert f"FAIL {js}: code changed since it was written: goalrl/core/results.py\n" in out
+    assert (f"FAIL {js}: code changed since it was written: goalrl/core/results.py; it has no "
+            "behaviour fingerprint to replay (rerun its recipe)\n") in out
     assert out.endswith("1 failed\n")
     edited.unlink()
     assert "goalrl/core/results.py (missing)" in _check(root, capsys)[1]
@@ -156,7 +157,7 @@ def test_legacy_results_pass_only_while_listed(tmp_path: Path, capsys) -> None:
     (root / "results" / LEGACY_FILE).write_text("# why\nold.json\n")
     code, out = _check(root, capsys)
     assert code == 0 and f"legacy {root / 'results' / 'old.json'}: {NO_PROVENANCE}" in out
-    assert "1 verified, 1 without provenance" in out
+    assert "1 verified (0 by replay), 1 without provenance" in out
     (root / "results" / LEGACY_FILE).write_text("old.json\nx.json\ngone.json\n")
     code, out = _check(root, capsys)
     assert code == 1 and "x.json has provenance now: remove x.json from" in out
