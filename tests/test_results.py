@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 from goalrl.core.provenance import code_changes, digest, hash_files, note_code
-from goalrl.results import main
 from goalrl.core.results import (
     LEGACY_FILE,
     NO_PROVENANCE,
@@ -24,6 +23,7 @@ from goalrl.core.results import (
     update_readme,
     write_results,
 )
+from goalrl.results import main
 
 REPO = Path(__file__).resolve().parents[1]
 
