@@ -23,7 +23,7 @@ from goalrl.agents.trainer import run_title
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import run_dir, run_grid
+from goalrl.experiments.runs import fingerprint_cut, run_dir, run_grid
 
 NAME = "gridworld_navigation"
 PAPER = {(5, "dqn"): 0.67, (5, "gdqn"): 0.97, (7, "dqn"): 0.67, (7, "gdqn"): 0.95}
@@ -57,9 +57,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     start, rows, cells, run_wall = time.perf_counter(), [], {}, 0.0
     seeds = list(range(args.seeds))
     configs = {key: config_for(args.scale, *key) for key in PAPER}
+    if args.fingerprint:
+        configs = {key: fingerprint_cut(cfg) for key, cfg in configs.items()}
     summaries = run_grid({run_title(cfg): cfg for cfg in configs.values()}, seeds,
                          Path(args.runs) / NAME, workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only)
+                         progress=not args.no_progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
     missing: list[str] = []
     for (size, agent), paper in PAPER.items():
         cfg = configs[size, agent]
@@ -85,7 +88,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if missing:
         notes += f" Not run yet (no finished runs for all seeds): {', '.join(missing)}."
     write_results(NAME, rows, title="Gridworld navigation: DQN vs GDQN", out_dir=args.results,
-                  config={"scale": args.scale, "seeds": seeds}, wall_time_s=max(time.perf_counter() - start, run_wall),
+                  config={"scale": args.scale, "seeds": seeds,
+                                                **({"fingerprint": True} if args.fingerprint else {})}, wall_time_s=max(time.perf_counter() - start, run_wall),
                   notes=notes, extra={"cells": cells})
     return 0
 

@@ -29,7 +29,7 @@ from goalrl.backends import available_backends
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import SeedSummary, run_grid
+from goalrl.experiments.runs import SeedSummary, fingerprint_cut, run_grid
 
 NAME = "target_stacking"
 # variant -> (agent, reward, her)
@@ -109,9 +109,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     missing: list[str] = []
     seeds = list(range(args.seeds))
     configs = {f"{n} blocks {v}": config_for(args.scale, v, n, judge) for n in blocks for v in variants}
+    if args.fingerprint:
+        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
     summaries = run_grid(configs, seeds, Path(args.runs) / f"{NAME}_{args.scale}",
-                         workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only)
+                         workers=args.workers, executor=args.executor, progress=not args.no_progress,
+                         reuse_only=args.reuse_only, fingerprint=args.fingerprint)
     for n in blocks:
         rows.append(ceiling_row(n))
         done = [s for v in variants if (s := summaries[f"{n} blocks {v}"]) is not None]
@@ -146,7 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     name = f"{NAME}_paper" if args.scale == "paper" else NAME  # both tables kept side by side
     write_results(name, rows, title=f"Target stacking ({args.scale} scale): success rate (SR) and overlap ratio (OR)",
                   out_dir=args.results, config={"scale": args.scale, "seeds": seeds, "blocks": blocks,
-                                                "variants": variants, "judge": judge},
+                                                "variants": variants, "judge": judge,
+                                                **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=max(time.perf_counter() - start, run_wall), notes=notes, extra={"cells": cells})
     return 0
 

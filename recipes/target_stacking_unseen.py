@@ -29,8 +29,15 @@ from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
 from goalrl.envs.random_targets import HELD_OUT_SHARE, goal_free_bound, random_pool
+from goalrl.experiments.evaluate import FINGERPRINT_EPISODES
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import SeedSummary, run_dir, run_grid
+from goalrl.experiments.runs import (
+    SeedSummary,
+    fingerprint_cut,
+    fingerprint_runs,
+    run_dir,
+    run_grid,
+)
 from goalrl.robot.episode import first_outcomes
 
 NAME = "target_stacking_unseen"
@@ -96,12 +103,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     blocks, variants = [int(b) for b in args.blocks.split(",")], args.variants.split(",")
     if bad := sorted(set(variants) - set(VARIANTS)) + [str(b) for b in blocks if b not in (2, 3, 4)]:
         p.error(f"unknown variant or block count: {', '.join(bad)}")
-    start, episodes = time.perf_counter(), SCALES[args.scale][1]
+    start = time.perf_counter()
+    episodes = FINGERPRINT_EPISODES if args.fingerprint else SCALES[args.scale][1]
     seeds = list(range(args.seeds))
     root = Path(args.runs) / f"{NAME}_{args.scale}"
     configs = {f"{n} blocks {v}": config_for(args.scale, v, n) for n in blocks for v in variants}
+    if args.fingerprint:
+        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
     summaries = run_grid(configs, seeds, root, workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only)
+                         progress=not args.no_progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
     rows, missing, sizes = [], [], {}
     for n in blocks:
         rows.append(bound_row(n))
@@ -118,9 +129,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{row.ours['train SR']:.3f}")
     write_results(NAME, rows, title="Target stacking on structures never seen in training (ours): SR",
                   config={"scale": args.scale, "seeds": seeds, "blocks": blocks, "variants": variants,
-                          "steps": SCALES[args.scale][0], "episodes": episodes, "pool_sizes": sizes},
+                          "steps": SCALES[args.scale][0], "episodes": episodes, "pool_sizes": sizes,
+                          **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=time.perf_counter() - start, notes=_notes(args.scale, sizes, missing),
-                  out_dir=args.results)
+                  out_dir=args.results, extra=fingerprint_runs(summaries) if args.fingerprint else None)
     return 0
 
 

@@ -29,8 +29,9 @@ import target_stacking_unseen as unseen  # noqa: E402
 from goalrl.agents.config import TrainConfig  # noqa: E402
 from goalrl.core.results import write_results  # noqa: E402
 from goalrl.core.threads import set_threads  # noqa: E402
+from goalrl.experiments.evaluate import FINGERPRINT_EPISODES  # noqa: E402
 from goalrl.experiments.parser import recipe_parser  # noqa: E402
-from goalrl.experiments.runs import run_dir, run_grid  # noqa: E402
+from goalrl.experiments.runs import fingerprint_cut, fingerprint_runs, run_dir, run_grid  # noqa: E402
 
 NAME = "target_stacking_unseen_arch"
 # variant -> (the unseen recipe's variant it starts from, Q network arch)
@@ -54,12 +55,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     blocks, variants = [int(b) for b in args.blocks.split(",")], args.variants.split(",")
     if bad := sorted(set(variants) - set(VARIANTS)) + [str(b) for b in blocks if b not in (2, 3, 4)]:
         p.error(f"unknown variant or block count: {', '.join(bad)}")
-    start, episodes = time.perf_counter(), unseen.SCALES[args.scale][1]
+    start = time.perf_counter()
+    episodes = FINGERPRINT_EPISODES if args.fingerprint else unseen.SCALES[args.scale][1]
     seeds = list(range(args.seeds))
     root = Path(args.runs) / f"{unseen.NAME}_{args.scale}"  # the unseen recipe's: its MLP runs reused
     configs = {f"{n} blocks {v}": config_for(args.scale, v, n) for n in blocks for v in variants}
+    if args.fingerprint:
+        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
     summaries = run_grid(configs, seeds, root, workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only)
+                         progress=not args.no_progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
     rows, missing = [], []
     for n in blocks:
         rows.append(unseen.bound_row(n))
@@ -74,9 +79,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{rows[-1].ours['train SR']:.3f}")
     write_results(NAME, rows, title="Target stacking on unseen structures, MLP vs CNN Q network (ours): SR",
                   config={"scale": args.scale, "seeds": seeds, "blocks": blocks, "variants": variants,
-                          "steps": unseen.SCALES[args.scale][0], "episodes": episodes},
+                          "steps": unseen.SCALES[args.scale][0], "episodes": episodes,
+                          **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=time.perf_counter() - start, notes=_notes(args.scale, missing),
-                  out_dir=args.results)
+                  out_dir=args.results, extra=fingerprint_runs(summaries) if args.fingerprint else None)
     return 0
 
 

@@ -30,9 +30,9 @@ import target_stacking_unseen_arch as arch  # noqa: E402
 
 from goalrl.core.results import Row, write_results  # noqa: E402
 from goalrl.core.threads import set_threads  # noqa: E402
-from goalrl.experiments.evaluate import Evaluation, evaluate_checkpoint  # noqa: E402
+from goalrl.experiments.evaluate import FINGERPRINT_EPISODES, Evaluation, evaluate_checkpoint  # noqa: E402
 from goalrl.experiments.parser import recipe_parser  # noqa: E402
-from goalrl.experiments.runs import run_dir, run_grid  # noqa: E402
+from goalrl.experiments.runs import fingerprint_cut, fingerprint_runs, run_dir, run_grid  # noqa: E402
 
 NAME = "target_stacking_unseen_checkpoint"
 unseen = arch.unseen
@@ -94,10 +94,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         p.error(f"unknown variant or block count: {', '.join(dict.fromkeys(unknown))}")
     start, episodes, seeds = time.perf_counter(), unseen.SCALES[args.scale][1], list(range(args.seeds))
+    episodes = FINGERPRINT_EPISODES if args.fingerprint else episodes
     root = Path(args.runs) / f"{unseen.NAME}_{args.scale}"  # the runs of the unseen and arch recipes
     configs = {f"{n} blocks {v}": arch.config_for(args.scale, v, n) for n, v in cells}
+    if args.fingerprint:  # trains its own tiny runs, --reuse-only or not
+        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
     summaries = run_grid(configs, seeds, root, workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only)
+                         progress=not args.no_progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
     rows, missing = [], []
     for n, v in cells:
         label = f"{n} blocks {v}"
@@ -112,9 +116,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   "checkpoint (ours): SR",
                   config={"scale": args.scale, "seeds": seeds, "cells": [list(c) for c in cells],
                           "episodes": episodes, "eval_seed": unseen.EVAL_SEED,
-                          "validation_seed": VALIDATION_SEED},
+                          "validation_seed": VALIDATION_SEED,
+                          **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=time.perf_counter() - start, notes=_notes(args.scale, missing),
-                  out_dir=args.results)
+                  out_dir=args.results, extra=fingerprint_runs(summaries) if args.fingerprint else None)
     return 0
 
 

@@ -24,7 +24,7 @@ from goalrl.agents.config import TrainConfig
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import SeedSummary, run_grid
+from goalrl.experiments.runs import SeedSummary, fingerprint_cut, run_grid
 
 NAME = "target_stacking_width"
 STEPS = {"smoke": 1_000, "paper": 1_000_000}
@@ -72,8 +72,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     start, seeds = time.perf_counter(), list(range(args.seeds))
     configs = {f"{n} blocks w{w}": config_for(args.scale, n, w) for n in blocks for w in widths}
+    if args.fingerprint:
+        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
     summaries = run_grid(configs, seeds, Path(args.runs) / f"{NAME}_{args.scale}", workers=args.workers,
-                         executor=args.executor, progress=not args.no_progress, reuse_only=args.reuse_only)
+                         executor=args.executor, progress=not args.no_progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
     rows, cells, missing = [], {}, []
     for n in blocks:
         rows.append(Row(f"{n} blocks goal-free ceiling", {"SR": goal_free_ceiling(target_pool(n))}))
@@ -88,7 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     same, judged = agreement([s for s in summaries.values() if s is not None])
     write_results(NAME, rows, title="Target stacking, paper scale: Q-network width (ours), SR and OR",
                   config={"scale": args.scale, "seeds": seeds, "blocks": blocks, "widths": widths,
-                          "steps": STEPS[args.scale], "judge": JUDGE},
+                          "steps": STEPS[args.scale], "judge": JUDGE,
+                          **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=time.perf_counter() - start, out_dir=args.results, extra={"cells": cells},
                   notes=_notes(args.scale, len(seeds), same, judged, missing))
     return 0

@@ -17,6 +17,7 @@ results.json ``final_judged`` holds both (``{backend: {success_rate, overlap_rat
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import shutil
 import time
@@ -181,8 +182,13 @@ def judge_final(cfg: TrainConfig, env: EnvBase, actor: QValueActor) -> dict[str,
     return judged
 
 
-def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
-    """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results."""
+def train(
+    cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True, fingerprint: bool = False
+) -> dict[str, Any]:
+    """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results.
+
+    ``fingerprint`` (a ``--fingerprint`` replay, in-process: the recipe's own record names the
+    code): no code record in results.json and no learning-curve figure, the same numbers."""
     cfg = cfg.resolved()
     plain_torchrl_logs()  # no colour codes in logs that are no terminal
     out = Path(out_dir)
@@ -202,14 +208,24 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
         _record(cfg, out, test_env, shape)
     results = summarize(cfg, history, wall)
     results["cpu_time_s"] = round(cpu, 2)  # this process's CPU time: the one-core cost on a shared machine
+    results["params_sha256"] = params_sha256(actor)  # the final weights, bit for bit
     if cfg.judge not in (None, cfg.backend):
         results["final_judged"] = judge_final(cfg, env, actor)
-    results["provenance"] = provenance(cells=False)  # git state and the code that ran (run reuse checks it)
+    # git state and the code that ran (run reuse checks it)
+    results["provenance"] = {} if fingerprint else provenance(cells=False)
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, sort_keys=True))
+    if fingerprint:
+        return results
     plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg), panels=[Panel(
         {"success_rate": "success rate (SR)", "overlap_ratio": "overlap ratio (OR)"},
         ylabel="test metric", ylim=(-0.02, 1.02), legend="lower right")])
     return results
+
+
+def params_sha256(module: torch.nn.Module) -> str:
+    """sha256 of a module's state (every tensor's bytes, in ``state_dict`` order)."""
+    state = module.state_dict().values()
+    return hashlib.sha256(b"".join(t.detach().cpu().numpy().tobytes() for t in state)).hexdigest()
 
 
 def _run_epochs(

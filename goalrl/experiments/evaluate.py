@@ -23,6 +23,7 @@ from typing import Any
 STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end with an outcome
 SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
 DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
+FINGERPRINT_EPISODES = 4  # episodes per evaluation of a --fingerprint replay (goalrl.core.fingerprint)
 
 
 @dataclass

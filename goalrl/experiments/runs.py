@@ -22,8 +22,21 @@ from goalrl.core.results import SR_COLUMNS
 from goalrl.experiments.cells import run_cells
 
 RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
-            "cpu_time_s", "steps_per_s", "seed", "final_judged")  # per-run results a sweep keeps
+            "cpu_time_s", "steps_per_s", "seed", "final_judged",
+            "params_sha256")  # per-run results a sweep keeps
 LAST_EPOCHS = 10  # "last-10 SR": the mean SR of a run's last test epochs
+# a --fingerprint run (goalrl.core.fingerprint): 2 epochs of 2 collector batches of 4 envs,
+# minibatches of 16 from the first step, an 8-step test epoch
+FINGERPRINT_CUT: dict[str, Any] = {
+    "steps": 64, "epochs": 2, "epoch_steps": None, "test_steps": 8, "n_envs": 4,
+    "frames_per_batch": 16, "batch_size": 16, "updates_per_batch": 2, "buffer_size": 64,
+    "learning_starts": 0, "device": "cpu", "logger": "none"}
+
+
+def fingerprint_cut(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` at the fingerprint's tiny budget (``FINGERPRINT_CUT``), on the CPU, no logger; its
+    cell (env, blocks, agent, reward, HER, network, backend, judge, seed) kept."""
+    return dataclasses.replace(cfg, **FINGERPRINT_CUT)
 
 
 @dataclasses.dataclass
@@ -59,11 +72,12 @@ class RunCell:
     cfg: TrainConfig
     out: Path
     progress: bool = False
+    fingerprint: bool = False  # a --fingerprint replay's run (``train(fingerprint=True)``)
 
 
 def train_cell(cell: RunCell) -> dict[str, Any]:
     """Train one cell; its headline results (the keys ``summarize_seeds`` reads)."""
-    return _headline(train(cell.cfg, cell.out, progress=cell.progress))
+    return _headline(train(cell.cfg, cell.out, progress=cell.progress, fingerprint=cell.fingerprint))
 
 
 def finished_cell(cell: RunCell) -> dict[str, Any] | None:
@@ -99,19 +113,22 @@ def run_dir(root: Path, label: str, seed: int) -> Path:
 def run_grid(
     configs: dict[str, TrainConfig], seeds: Sequence[int], root: Path, *, workers: int = 1,
     executor: str = "local", progress: bool = True, reuse_only: bool = False,
+    fingerprint: bool = False,
 ) -> dict[str, SeedSummary | None]:
     """Train every labelled config once per seed (``root/<label>/seed<S>``) as cells; aggregate.
 
     The cells run through ``goalrl.experiments.cells.run_cells`` (``workers`` processes or Ray
     tasks, same results either way); finished runs with the same config are reused.
     ``reuse_only`` trains nothing: a label with an unfinished seed maps to None.
+    ``fingerprint`` (configs already ``fingerprint_cut``) trains every cell, reusing nothing.
     """
     progress = progress and workers == 1 and executor == "local"  # one bar at a time
-    grid = {label: [RunCell(dataclasses.replace(cfg, seed=s), run_dir(root, label, s), progress)
-                    for s in seeds] for label, cfg in configs.items()}
+    grid = {label: [RunCell(dataclasses.replace(cfg, seed=s), run_dir(root, label, s), progress,
+                            fingerprint) for s in seeds] for label, cfg in configs.items()}
     cells = [c for row in grid.values() for c in row]
-    results = [finished_cell(c) for c in cells] if reuse_only else run_cells(
-        train_cell, cells, workers=workers, executor=executor, finished=finished_cell)
+    results = [finished_cell(c) for c in cells] if reuse_only and not fingerprint else run_cells(
+        train_cell, cells, workers=workers, executor=executor,
+        finished=None if fingerprint else finished_cell)
     note_run_code(results)
     out: dict[str, SeedSummary | None] = {}
     it = iter(results)
@@ -135,6 +152,12 @@ def cached_result(cfg: TrainConfig, out: Path) -> dict[str, Any] | None:
     defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
     now = {k: v for k, v in now.items() if k in old or v != defaults.get(k, dataclasses.MISSING)}
     return res if old == now else None
+
+
+def fingerprint_runs(summaries: dict[str, SeedSummary | None]) -> dict[str, Any]:
+    """A --fingerprint results file's ``extra`` for a recipe whose rows show no run: every
+    finished label's per-seed headlines (SR / OR histories, final weights' sha256)."""
+    return {"runs": {label: s.runs for label, s in summaries.items() if s is not None}}
 
 
 def summarize_run(label: str, res: dict[str, Any]) -> SeedSummary:
