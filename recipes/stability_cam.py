@@ -22,6 +22,8 @@ import numpy as np
 from goalrl.core.results import Row, write_results
 from goalrl.experiments.stability_recipes import (
     ensure_data,
+    fingerprint_args,
+    model_fingerprint,
     recipe_config,
     run_folder,
     scale_of,
@@ -33,6 +35,7 @@ from goalrl.vision.cam_flow import CamFlowResult, analyze
 from goalrl.vision.predict import CHECKPOINT_NAME, load_model
 
 NAME = "stability_cam"
+FINGERPRINT_LIMIT = 16  # unstable test scenes at most under --fingerprint (one per group)
 LABELS = {
     "cam": "CAM (unstable) vs flow",
     "shuffled": "chance: another scene's CAM",
@@ -47,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     data = ensure_data(args, scale)
     run = run or _model_run(args, data, scale.epochs)
+    limit = min(limit or FINGERPRINT_LIMIT, FINGERPRINT_LIMIT) if args.fingerprint else limit
     result = analyze(load_model(run), data, np.random.default_rng(args.seed),
                      analysis_size=min(scale.render_size, 128), limit=limit)
     summary = result.summary()
@@ -54,6 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     figure = args.results / f"{NAME}.png"
     _figure(result, figure, np.random.default_rng(args.seed))
     extra = _extra(result, run, figure)
+    if args.fingerprint:  # a replay's folders are its own: the paths relative to them
+        extra.update(run=str(run.relative_to(args.runs)), figure=figure.name)
+        extra["fingerprint"] = {"rgb": model_fingerprint(run, data, None),
+                                "cam_p_stable": dict(zip(result.ids, result.p_stable.tolist(),
+                                                         strict=True))}
     for row in rows:
         print(f"{row.label:<38} pearson {row.ours['pearson']:.3f}  top-20% IoU {row.ours['top-20% IoU']:.3f}")
     write_results(
@@ -70,14 +79,15 @@ def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, Path | None, int
     p.add_argument("--run", type=Path, default=None,
                    help="a trained RGB model run (default: the generalization recipe's, else new)")
     p.add_argument("--limit", type=int, default=None, help="at most N unstable test scenes")
-    args = p.parse_args(argv)
-    return args, args.run, args.limit
+    args = fingerprint_args(p.parse_args(argv))
+    return args, None if args.fingerprint else args.run, args.limit
 
 
 def _model_run(args: argparse.Namespace, data: Path, epochs: int) -> Path:
-    """The generalization recipe's RGB run of this scale, or a new one trained here."""
+    """The generalization recipe's RGB run of this scale, or a new one trained here (always
+    under ``--fingerprint``)."""
     shared = run_folder(args, "stability_generalization", "rgb")
-    if (shared / CHECKPOINT_NAME).is_file():
+    if (shared / CHECKPOINT_NAME).is_file() and not args.fingerprint:
         return shared
     train_eval(args, data, "rgb", NAME, None, None, epochs)
     return run_folder(args, NAME, "rgb")

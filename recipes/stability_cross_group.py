@@ -27,6 +27,8 @@ from goalrl.experiments.stability_recipes import (
     SIMPLE,
     Spec,
     ensure_data,
+    fingerprint_args,
+    fingerprints,
     percent,
     recipe_config,
     run_folder,
@@ -43,7 +45,7 @@ DIRECTIONS = {"simple -> complex": (SIMPLE, COMPLEX), "complex -> simple": (COMP
 def main(argv: list[str] | None = None) -> int:
     parser = stability_parser(__doc__.splitlines()[0])
     add_natural_flags(parser)
-    args = parser.parse_args(argv)
+    args = fingerprint_args(parser.parse_args(argv))
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
@@ -70,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
                         "natural": None if nat is None else nat["accuracy_per_group"],
                         "train_time_s": report["train_time_s"], "history": report["history"]}
         print(f"{label}: {ours['accuracy']:.1f}% (paper {PAPER_CROSS[label]})")
+    if args.fingerprint:
+        extra["fingerprint"] = fingerprints([s.run_name for s in specs], reports)
     write_results(
         NAME, rows, title="Cross-group stability prediction: accuracy (%)",
         config={**recipe_config(args, scale, data),

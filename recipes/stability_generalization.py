@@ -36,12 +36,15 @@ from goalrl.experiments.stability_recipes import (
     PAPER_GENERAL,
     Spec,
     ensure_data,
+    fingerprint_args,
+    fingerprints,
     paper_value,
     percent,
     recipe_config,
     run_folder,
     scale_of,
     stability_parser,
+    train_cap,
     train_many,
 )
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -57,19 +60,24 @@ def main(argv: list[str] | None = None) -> int:
     natural = ensure_natural_data(args, scale.render_size)
     per_seed: list[dict] = []
     smaller: list[dict] = []
+    models: dict[str, dict] = {}
     for seed in seeds:
         specs = [Spec(_run("rgb", seed, seeds), None, None, scale.epochs),
                  Spec(_run("mask", seed, seeds), None, None, scale.epochs, True)]
         if seed == seeds[0]:
-            specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=n) for n in curve]
-        rgb, mask, *more = train_many(_seeded(args, seed), data, NAME, specs)
+            specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=train_cap(args, n))
+                      for n in curve]
+        reports = train_many(_seeded(args, seed), data, NAME, specs)
+        rgb, mask, *more = reports
+        if args.fingerprint:
+            models.update(fingerprints([s.run_name for s in specs], reports))
         nat = {kind: evaluate_natural(run_folder(args, NAME, spec.run_name), natural, None)
                for kind, spec in zip(("rgb", "mask"), specs, strict=False)}
         per_seed.append({"seed": seed, "rgb": rgb, "mask": mask, "natural": nat})
         smaller = smaller or more
     groups = [g for g in SCENE_GROUPS if g in per_seed[0]["rgb"]["accuracy_per_group"]]
     ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
-                                   executor=args.executor)
+                                   executor=args.executor, reuse=not args.fingerprint)
     rows = [_row(g, per_seed, ceilings) for g in groups]
     rows.append(_mean_row(rows, per_seed))
     first = per_seed[0]["rgb"]
@@ -88,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         extra={"seeds": [_seed_extra(s) for s in per_seed], "front_view": ceilings,
                "curve": {str(n): {"accuracy": r["accuracy"],
                                   "accuracy_per_group": r["accuracy_per_group"]}
-                         for n, r in sorted(points.items())}},
+                         for n, r in sorted(points.items())},
+               **({"fingerprint": models} if args.fingerprint else {})},
     )
     return 0
 
@@ -121,7 +130,7 @@ def _parse(argv: list[str] | None) -> tuple:
                    help="training seeds, comma-separated (default: --seed alone); the dataset "
                         "is always --seed's")
     add_natural_flags(p)
-    args = p.parse_args(argv)
+    args = fingerprint_args(p.parse_args(argv))
     seeds = _ints(args.train_seeds) if args.train_seeds else [args.seed]
     if len(set(seeds)) != len(seeds):
         p.error(f"--train-seeds repeats a seed: {args.train_seeds}")

@@ -28,6 +28,8 @@ from goalrl.experiments.stability_recipes import (
     PAPER_INTRA,
     Spec,
     ensure_data,
+    fingerprint_args,
+    fingerprints,
     paper_value,
     percent,
     recipe_config,
@@ -44,7 +46,7 @@ GROUPS = [f"{n}B-{variant}" for variant in PAPER_INTRA for n in BLOCKS]
 def main(argv: list[str] | None = None) -> int:
     parser = stability_parser(__doc__.splitlines()[0])
     add_natural_flags(parser)
-    args = parser.parse_args(argv)
+    args = fingerprint_args(parser.parse_args(argv))
     scale = scale_of(args)
     start = time.perf_counter()
     data = ensure_data(args, scale)
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     specs = [Spec(group, [group], [group], scale.intra_epochs) for group in GROUPS]
     reports = dict(zip(GROUPS, train_many(args, data, NAME, specs), strict=True))
     ceilings = front_view_ceilings(data, GROUPS, args.runs, workers=args.workers,
-                                   executor=args.executor)
+                                   executor=args.executor, reuse=not args.fingerprint)
     rows, naturals = [], {}
     for group, report in reports.items():
         naturals[group] = evaluate_natural(run_folder(args, NAME, group), natural, [group])
@@ -70,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
                 "natural_data": None if natural is None else str(natural)},
         wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
         extra={"reports": {g: _slim(r) for g, r in reports.items()}, "front_view": ceilings,
-               "natural": {g: None if r is None else _slim(r) for g, r in naturals.items()}},
+               "natural": {g: None if r is None else _slim(r) for g, r in naturals.items()},
+               **_fingerprint(args.fingerprint, reports, naturals)},
     )
     return 0
 
@@ -88,6 +91,16 @@ def _notes(scale) -> str:
         "the blocks to the image plane): the best a reader of the front image can do if it reads "
         "everything else right."
     )
+
+
+def _fingerprint(on: bool, reports: dict, naturals: dict) -> dict:
+    """``--fingerprint``: each model's parameter hash and test P(stable), and its natural-set
+    accuracies per group."""
+    if not on:
+        return {}
+    natural = {g: None if r is None else r["accuracy_per_group"] for g, r in naturals.items()}
+    return {"fingerprint": fingerprints(list(reports), list(reports.values())),
+            "natural_accuracy": natural}
 
 
 def _slim(report: dict) -> dict:

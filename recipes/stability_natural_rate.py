@@ -17,6 +17,7 @@ at the prior-corrected one, beside the natural-rate majority baseline and the pa
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -27,15 +28,21 @@ import numpy as np
 from goalrl.core.results import Row, write_results
 from goalrl.experiments.natural_rate import add_natural_flags, ensure_natural_data
 from goalrl.experiments.stability_recipes import (
+    INTRA_GROUPS,
     PAPER_GENERAL,
     PAPER_INTRA,
+    Scale,
+    Spec,
     ensure_data,
+    fingerprint_args,
+    fingerprints,
     paper_value,
     percent,
     recipe_config,
     run_folder,
     scale_of,
     stability_parser,
+    train_many,
 )
 from goalrl.towers.layout import SUMMARY_NAME
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -43,12 +50,15 @@ from goalrl.towers.sampling import SCENE_GROUPS
 NAME = "stability_natural_rate"
 GENERAL = "stability_generalization"
 INTRA = "stability_intra_group"
+# --fingerprint trains the runs the recorded tables read: the generalization recipe's RGB runs of
+# training seeds 0, 1, 2 (rgb, rgb-s1, rgb-s2) and the intra-group runs
+FINGERPRINT_SEEDS = (0, 1, 2)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = stability_parser(__doc__.splitlines()[0])
     add_natural_flags(parser)
-    args = parser.parse_args(argv)
+    args = fingerprint_args(parser.parse_args(argv))
     if args.no_natural:
         parser.error("this recipe is the natural-rate test; drop --no-natural")
     scale, start = scale_of(args), time.perf_counter()
@@ -56,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     natural = ensure_natural_data(args, scale.render_size)
     assert natural is not None
     priors = natural_priors(data)
+    models = _train_runs(args, data, scale) if args.fingerprint else {}
     general = [r for r in _general_runs(args) if (r / "model.pt").is_file()]
     if not general:
         parser.error(f"no finished generalization run under {run_folder(args, GENERAL, 'rgb')}; "
@@ -73,8 +84,36 @@ def main(argv: list[str] | None = None) -> int:
                                                 "natural_data": str(natural),
                                                 "runs": [str(r) for r in general],
                                                 "priors": priors},
-        wall_time_s=time.perf_counter() - start, notes=_notes(len(general)), out_dir=args.results)
+        wall_time_s=time.perf_counter() - start, notes=_notes(len(general)), out_dir=args.results,
+        extra=_fingerprint(args, models, scored, natural) if args.fingerprint else None)
     return 0
+
+
+def _train_runs(args: argparse.Namespace, data: Path, scale: Scale) -> dict[str, dict]:
+    """``--fingerprint``: the runs this recipe reads, trained here at the tiny budget (the
+    generalization RGB runs of ``FINGERPRINT_SEEDS``, the intra-group runs); their
+    ``model_fingerprint`` by ``<recipe>/<run>``."""
+    models = {}
+    for seed in FINGERPRINT_SEEDS:
+        name = "rgb" if seed == FINGERPRINT_SEEDS[0] else f"rgb-s{seed}"
+        seeded = argparse.Namespace(**{**vars(args), "seed": seed})
+        report = train_many(seeded, data, GENERAL, [Spec(name, None, None, scale.epochs)])
+        models.update(fingerprints([f"{GENERAL}/{name}"], report))
+    specs = [Spec(g, [g], [g], scale.intra_epochs) for g in INTRA_GROUPS]
+    models.update(fingerprints([f"{INTRA}/{s.run_name}" for s in specs],
+                               train_many(args, data, INTRA, specs)))
+    return models
+
+
+def _fingerprint(args: argparse.Namespace, models: dict, scored: dict, natural: Path) -> dict:
+    """The trained models' fingerprints and every model's P(stable) of each natural-set scene,
+    by group (the generalization runs, then the intra-group runs on their own group)."""
+    p_stable = {f"{GENERAL}/{run.name}": {g: s[0].tolist() for g, s in by_group.items()}
+                for run, by_group in scored.items()}
+    for group in INTRA_GROUPS:
+        intra = _intra(args, natural, group)
+        p_stable[f"{INTRA}/{group}"] = {group: None if intra is None else intra[0].tolist()}
+    return {"fingerprint": models, "natural_p_stable": p_stable}
 
 
 def natural_priors(data: Path) -> dict[str, float]:

@@ -41,7 +41,10 @@ from goalrl.experiments.stability_recipes import (
     Scale,
     Spec,
     _config,
+    fingerprint_args,
+    fingerprints,
     fit_cell,
+    generator_suffix,
     paper_value,
     percent,
     recipe_config,
@@ -80,7 +83,7 @@ LEVERS = {lever.name: lever for lever in (
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = fingerprint_args(_parser().parse_args(argv))
     groups, levers = parse_groups(args.groups, NAME), _levers(args.levers)
     scale = scale_of(args)
     start = time.perf_counter()
@@ -91,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     by_lever = {lev.name: dict(zip(groups, reports[i * len(groups):(i + 1) * len(groups)],
                                    strict=True)) for i, lev in enumerate(levers)}
     ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
-                                   executor=args.executor)
+                                   executor=args.executor, reuse=not args.fingerprint)
     rows = [_row(g, levers, scale, by_lever, ceilings) for g in groups]
     write_results(
         NAME, rows, title="Resolution and epochs (ours): intra-group accuracy (%) of the same "
@@ -100,7 +103,9 @@ def main(argv: list[str] | None = None) -> int:
                 "levers": {lev.name: lev.column(scale) for lev in levers}},
         wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
         extra={"front_view": ceilings, "reports": {
-            lev: {g: _slim(r) for g, r in by.items()} for lev, by in by_lever.items()}},
+            lev: {g: _slim(r) for g, r in by.items()} for lev, by in by_lever.items()},
+            **({"fingerprint": fingerprints([f"{lev.name}/{g}" for lev in levers for g in groups],
+                                            reports)} if args.fingerprint else {})},
     )
     return 0
 
@@ -128,10 +133,12 @@ def _ensure_data(args: argparse.Namespace, scale: Scale, groups: tuple[str, ...]
     if args.data is not None:
         return Path(args.data)
     key = hashlib.sha256(",".join(groups).encode()).hexdigest()[:8]
-    out = Path(args.data_root) / f"{NAME}-{args.scale}-n{scale.per_group}-s{args.seed}-{key}"
+    name = f"{NAME}-{args.scale}-n{scale.per_group}-s{args.seed}-{key}{generator_suffix(args)}"
+    out = Path(args.data_root) / name
     if not index_path(out).is_file():
         generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers,
-                         groups=groups, executor=args.executor, progress=not args.no_progress)
+                         groups=groups, executor=args.executor, progress=not args.no_progress,
+                         generator=args.generator, fingerprint=args.fingerprint)
     return out
 
 
@@ -148,7 +155,8 @@ def _draw(args: argparse.Namespace, data: Path, scale: Scale, lever: Lever) -> P
 def _cell(args: argparse.Namespace, data: Path, scale: Scale, lever: Lever, group: str) -> FitCell:
     spec = Spec(f"{lever.name}/{group}", [group], [group], scale.intra_epochs * lever.epochs)
     config = _config(args, data, NAME, spec)
-    return FitCell(replace(config, image_size=scale.image_size * lever.input), args.reuse)
+    return FitCell(replace(config, image_size=scale.image_size * lever.input), args.reuse,
+                   args.fingerprint)
 
 
 def _row(group: str, levers: list[Lever], scale: Scale, by_lever: dict, ceilings: dict) -> Row:

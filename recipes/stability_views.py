@@ -28,6 +28,9 @@ from goalrl.experiments.stability_recipes import (
     PAPER_INTRA,
     Scale,
     Spec,
+    fingerprint_args,
+    fingerprints,
+    generator_suffix,
     paper_value,
     percent,
     recipe_config,
@@ -45,19 +48,22 @@ VIEWS = ("e12-full", "e12-w16m", "e30-w16m", "e50-w16m")
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = fingerprint_args(_parser().parse_args(argv))
     groups, views = _groups(args.groups), _views(args.views)
     scale = scale_of(args)
     start = time.perf_counter()
     data = _ensure_data(args, scale, groups)
-    reports, in_view = {}, {}
+    reports, in_view, models = {}, {}, {}
     for view in views:
         drawn = _draw(args, data, view, scale.render_size)
         specs = [Spec(f"{view.name}/{g}", [g], [g], scale.intra_epochs) for g in groups]
-        reports[view.name] = dict(zip(groups, train_many(args, drawn, NAME, specs), strict=True))
+        trained = train_many(args, drawn, NAME, specs)
+        reports[view.name] = dict(zip(groups, trained, strict=True))
+        if args.fingerprint:
+            models.update(fingerprints([s.run_name for s in specs], trained))
         in_view[view.name] = _in_view(drawn, groups)
     ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
-                                   executor=args.executor)
+                                   executor=args.executor, reuse=not args.fingerprint)
     rows = [_row(group, views, reports, ceilings) for group in groups]
     write_results(
         NAME, rows, title="Camera views (ours): intra-group accuracy (%) of the same towers "
@@ -66,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
                 "views": [v.name for v in views]},
         wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
         extra={"in_view": in_view, "front_view": ceilings,
-               "reports": {v: {g: _slim(r) for g, r in by.items()} for v, by in reports.items()}},
+               "reports": {v: {g: _slim(r) for g, r in by.items()} for v, by in reports.items()},
+               **({"fingerprint": models} if args.fingerprint else {})},
     )
     return 0
 
@@ -103,10 +110,12 @@ def _ensure_data(args: argparse.Namespace, scale: Scale, groups: tuple[str, ...]
     if args.data is not None:
         return Path(args.data)
     key = hashlib.sha256(",".join(groups).encode()).hexdigest()[:8]
-    out = Path(args.data_root) / f"stability-views-{args.scale}-n{scale.per_group}-s{args.seed}-{key}"
+    name = f"stability-views-{args.scale}-n{scale.per_group}-s{args.seed}-{key}{generator_suffix(args)}"
+    out = Path(args.data_root) / name
     if not index_path(out).is_file():
         generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers,
-                         groups=groups, executor=args.executor, progress=not args.no_progress)
+                         groups=groups, executor=args.executor, progress=not args.no_progress,
+                         generator=args.generator, fingerprint=args.fingerprint)
     return out
 
 

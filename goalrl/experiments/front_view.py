@@ -42,13 +42,14 @@ class GroupCell:
 
 def front_view_ceilings(
     data: Path, groups: Sequence[str], runs: Path, splits: Sequence[str] = ("test",),
-    workers: int = 1, executor: str = "local",
+    workers: int = 1, executor: str = "local", reuse: bool = True,
 ) -> dict[str, dict[str, Any]]:
     """Per 3D group of ``groups``: ``n``, ``unstable``, ``depth_only`` and ``ceiling`` (fraction)
-    on ``splits`` of ``data``; 2D groups are left out."""
+    on ``splits`` of ``data``; 2D groups are left out. ``reuse=False`` (``--fingerprint``)
+    simulates every group again, whatever the cache holds."""
     cache = Path(runs) / CACHE_FOLDER / f"{Path(data).name}-{'-'.join(splits)}.json"
     digest = hashlib.sha256(index_path(data).read_bytes()).hexdigest()
-    known = _read_cache(cache, digest)
+    known = _read_cache(cache, digest) if reuse else {}
     rows = [r for r in read_index(data) if r["split"] in splits]
     todo = [_cell(data, g, rows) for g in groups if "-3D-" in g and g not in known]
     for cell, counted in zip(todo, run_cells(ceiling_cell, todo, workers=workers,

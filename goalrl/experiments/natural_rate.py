@@ -8,7 +8,8 @@ report the accuracy there beside that set's majority baseline. No model trains o
 its splits are test scenes.
 
 Folder: ``<data-root>/stability-<scale>-<generator>-natural-n<N>-s<seed + 1>`` (N per scale in
-``NATURAL_PER_GROUP``); ``--natural-data DIR`` uses a folder as it is, ``--no-natural`` skips it.
+``NATURAL_PER_GROUP``, ``FINGERPRINT_PER_GROUP`` under ``--fingerprint``; the generator is the
+recipe's ``--generator``); ``--natural-data DIR`` uses a folder as it is, ``--no-natural`` skips it.
 """
 
 from __future__ import annotations
@@ -24,11 +25,12 @@ from goalrl.core.io import atomic_write_text
 from goalrl.towers.sampling import DEFAULT_GENERATOR, SCENE_GROUPS
 
 NATURAL_PER_GROUP = {"smoke": 4, "default": 100, "paper": 400}
+FINGERPRINT_PER_GROUP = 2  # natural-rate scenes per group under --fingerprint (one per split)
 SEED_OFFSET = 1  # the natural set's seed is the recipe's dataset seed + this
 EVAL_NAME = "eval_natural.json"
 
-__all__ = ["NATURAL_PER_GROUP", "add_natural_flags", "ensure_natural_data", "evaluate_natural",
-           "natural_cells", "natural_folder"]
+__all__ = ["FINGERPRINT_PER_GROUP", "NATURAL_PER_GROUP", "add_natural_flags", "ensure_natural_data",
+           "evaluate_natural", "natural_cells", "natural_folder"]
 
 
 def add_natural_flags(p: argparse.ArgumentParser) -> None:
@@ -39,23 +41,32 @@ def add_natural_flags(p: argparse.ArgumentParser) -> None:
                    help="skip the natural-rate test set (its columns show '-')")
 
 
-def natural_folder(data_root: Path, scale: str, seed: int, generator: str = DEFAULT_GENERATOR) -> Path:
-    """Where the natural-rate test set of ``scale`` and dataset ``seed`` lives."""
-    n = NATURAL_PER_GROUP[scale]
+def natural_folder(
+    data_root: Path, scale: str, seed: int, generator: str = DEFAULT_GENERATOR, n: int | None = None
+) -> Path:
+    """Where the natural-rate test set of ``scale`` and dataset ``seed`` lives (``n`` scenes per
+    group; None: the scale's ``NATURAL_PER_GROUP``)."""
+    n = NATURAL_PER_GROUP[scale] if n is None else n
     return Path(data_root) / f"stability-{scale}-{generator}-natural-n{n}-s{seed + SEED_OFFSET}"
 
 
 def ensure_natural_data(args: argparse.Namespace, render_size: int) -> Path | None:
-    """The natural-rate test set of the recipe's scale (generated or resumed), None with --no-natural."""
+    """The natural-rate test set of the recipe's scale and ``--generator`` (generated or resumed),
+    None with --no-natural."""
     if args.no_natural:
         return None
     if args.natural_data is not None:
         return Path(args.natural_data)
+    from goalrl.experiments.stability_data import simulation
     from goalrl.towers.writer import GenerateConfig, generate
 
-    out = natural_folder(args.data_root, args.scale, args.seed)
-    config = GenerateConfig(groups=SCENE_GROUPS, per_group=NATURAL_PER_GROUP[args.scale],
-                            image_size=render_size, seed=args.seed + SEED_OFFSET, natural_rate=True)
+    fingerprint = bool(getattr(args, "fingerprint", False))
+    generator = getattr(args, "generator", DEFAULT_GENERATOR)
+    n = FINGERPRINT_PER_GROUP if fingerprint else NATURAL_PER_GROUP[args.scale]
+    out = natural_folder(args.data_root, args.scale, args.seed, generator, n)
+    config = GenerateConfig(groups=SCENE_GROUPS, per_group=n, image_size=render_size,
+                            seed=args.seed + SEED_OFFSET, natural_rate=True, generator=generator,
+                            **simulation(fingerprint))
     generate(out, config, workers=args.workers, executor=args.executor,
              progress=not args.no_progress)
     return out

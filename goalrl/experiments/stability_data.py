@@ -15,10 +15,20 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from goalrl.core.parallel import EXECUTORS
 from goalrl.towers.sampling import DEFAULT_GENERATOR, SCENE_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate, index_finished
+
+# Under ``--fingerprint`` a scene is simulated this long at this rate (the recorded datasets: 2 s at
+# 1000 Hz): the same code path at an eighth of the physics steps, so a replay fits its budget.
+FINGERPRINT_SIMULATION = {"seconds": 1.0, "hz": 250}
+
+
+def simulation(fingerprint: bool) -> dict[str, Any]:
+    """The ``GenerateConfig`` simulation overrides: none, or ``FINGERPRINT_SIMULATION``."""
+    return dict(FINGERPRINT_SIMULATION) if fingerprint else {}
 
 
 def dataset_folder(
@@ -31,12 +41,13 @@ def dataset_folder(
 def generate_dataset(
     root: Path, per_group: int, image_size: int, seed: int, workers: int,
     groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True, executor: str = "local",
-    generator: str = DEFAULT_GENERATOR,
+    generator: str = DEFAULT_GENERATOR, fingerprint: bool = False,
 ) -> None:
     """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px of ``generator``
-    towers into ``root`` with ``workers`` processes (``executor="ray"``: Ray tasks)."""
+    towers into ``root`` with ``workers`` processes (``executor="ray"``: Ray tasks);
+    ``fingerprint``: at the ``FINGERPRINT_SIMULATION`` length and rate."""
     config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed,
-                            generator=generator)
+                            generator=generator, **simulation(fingerprint))
     generate(root, config, workers=workers, executor=executor, progress=progress)
 
 
