@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
+import shutil
 import sys
 import time
 from collections import Counter
@@ -29,8 +31,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
+from goalrl.agents.trainer import params_sha256
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
@@ -38,6 +43,7 @@ from goalrl.experiments.cells import run_cells
 from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.runs import (
     RunCell,
+    fingerprint_cut,
     finished_cell,
     note_run_code,
     summarize_run,
@@ -62,12 +68,22 @@ SCALES: dict[str, tuple[dict[int, int], int, int]] = {
     "default": ({2: 200_000, 3: 300_000, 4: 1_000_000}, 100, 40),
 }
 FRAME_EVERY = 4  # executed steps between camera frames
+# --fingerprint (goalrl.core.fingerprint): every block count's policy trained afresh at the kit's
+# tiny budget (goalrl.experiments.runs.fingerprint_cut) under <runs>/fingerprint (--run-N
+# ignored), then this many env episodes per backend and Baxter episodes per block count, with no
+# camera frames (no behaviour: each costs a render)
+FINGERPRINT_EPISODES, FINGERPRINT_ROBOT_EPISODES = 4, 1
+FINGERPRINT_FOLDER = "fingerprint"
 
 
-def config_for(scale: str, blocks: int, seed: int, reward: str = "placement") -> TrainConfig:
-    """The GDQN run (with ``reward``) used when no ``--run-N`` is given."""
+def config_for(scale: str, blocks: int, seed: int, reward: str = "placement",
+               fingerprint: bool = False) -> TrainConfig:
+    """The GDQN run (with ``reward``) used when no ``--run-N`` is given (``fingerprint``: at the
+    fingerprint's tiny budget)."""
     cfg = TrainConfig(env="stacking", blocks=blocks, agent="gdqn", reward=reward,
                       steps=SCALES[scale][0][blocks], seed=seed)
+    if fingerprint:
+        return fingerprint_cut(cfg)
     if scale == "smoke":
         return replace(cfg, epochs=5, test_steps=100, n_envs=8, frames_per_batch=32)
     return cfg
@@ -75,16 +91,20 @@ def config_for(scale: str, blocks: int, seed: int, reward: str = "placement") ->
 
 def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Path]:
     """The run folder of each block count's policy: given (``--run-N``), finished, or trained
-    now (the missing ones as cells: ``--workers`` processes or ``--executor ray`` tasks)."""
-    given = {n: Path(getattr(args, f"run_{n}")) for n in blocks if getattr(args, f"run_{n}")}
-    cells = {n: RunCell(config_for(args.scale, n, args.seed, args.reward), _run_folder(args, n))
+    now (the missing ones as cells: ``--workers`` processes or ``--executor ray`` tasks).
+    ``--fingerprint``: all of them trained now, none given or reused."""
+    fp = args.fingerprint
+    given = {} if fp else {n: Path(getattr(args, f"run_{n}")) for n in blocks
+                           if getattr(args, f"run_{n}")}
+    cells = {n: RunCell(config_for(args.scale, n, args.seed, args.reward, fp),
+                        _run_folder(args, n), fingerprint=fp)
              for n in blocks if n not in given}
     for cell in cells.values():
         if finished_cell(cell) is None:
             print(f"training {cell.cfg.blocks}-block {variant(args.reward)} ({cell.cfg.steps} "
                   f"steps) -> {cell.out}")
     note_run_code(run_cells(train_cell, list(cells.values()), workers=args.workers,
-                            executor=args.executor, finished=finished_cell))
+                            executor=args.executor, finished=None if fp else finished_cell))
     return {n: given[n] if n in given else cells[n].out for n in blocks}
 
 
@@ -96,6 +116,8 @@ def variant(reward: str) -> str:
 
 def _run_folder(args: argparse.Namespace, blocks: int) -> Path:
     sub = variant(args.reward).lower().replace("+", "_") + f"_{blocks}b"
+    if args.fingerprint:
+        return args.runs / FINGERPRINT_FOLDER / args.scale / sub
     return args.runs / sub if args.scale == "default" else args.runs / args.scale / sub
 
 
@@ -109,12 +131,14 @@ def env_rates(policy: Policy, blocks: int, episodes: int, seed: int) -> dict[str
     return out
 
 
-def robot_runs(policy: Policy, blocks: int, episodes: int, seed: int) -> list[RobotEpisode]:
-    """``episodes`` single episodes (pybullet env, seeds seed, seed + 1, ...) executed by Baxter."""
+def robot_runs(policy: Policy, blocks: int, episodes: int, seed: int,
+               frame_every: int | None = FRAME_EVERY) -> list[RobotEpisode]:
+    """``episodes`` single episodes (pybullet env, seeds seed, seed + 1, ...) executed by Baxter
+    (a camera frame every ``frame_every`` executed steps; None: none)."""
     runs = []
     for k in range(episodes):
         env = make_env("stacking", n_blocks=blocks, backend="pybullet", batch_size=[1], seed=seed + k)
-        ep = run_robot_episode(policy, env, frame_every=FRAME_EVERY)
+        ep = run_robot_episode(policy, env, frame_every=frame_every)
         env.close()
         err = 1e3 * ep.errors.max() if ep.errors.size else float("nan")
         print(f"  baxter {blocks}b #{k}: {ep.rollout.target} env {ep.rollout.outcome}, built "
@@ -172,6 +196,26 @@ def summary(outcomes: dict[str, list[str]], robot: list[RobotEpisode], seed: int
     return {"outcomes": {b: dict(Counter(o)) for b, o in outcomes.items()},
             "episodes_differing_from_grid": differ, "robot_episodes": eps,
             "env_successes_lost_by_robot": lost}
+
+
+def fingerprint_extra(policy: Any, run: Path, outcomes: dict[str, list[str]],
+                      robot: list[RobotEpisode]) -> dict[str, Any]:
+    """A --fingerprint replay's sensitive outputs of one block count: the rolled (best) and the
+    final policy's parameter sha256, every env episode's outcome per backend, and per Baxter
+    episode its actions and a sha256 of the poses and joints it logged."""
+    final = json.loads((run / "results.json").read_text()).get("params_sha256")
+    return {"best_params_sha256": params_sha256(policy), "final_params_sha256": final,
+            "env_outcomes": outcomes,
+            "robot": [{"actions": list(ep.rollout.actions), "logs_sha256": _logs_sha(ep)}
+                      for ep in robot]}
+
+
+def _logs_sha(ep: RobotEpisode) -> str:
+    h = hashlib.sha256()
+    for log in ep.logs:
+        for part in (log.ee, log.centers, log.quaternions, list(log.joints.values())):
+            h.update(np.asarray(part, dtype=np.float64).tobytes())
+    return h.hexdigest()
 
 
 def _asdict(d: Any) -> dict[str, Any] | None:
@@ -247,6 +291,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
+    if args.fingerprint:  # a replay's own folder, emptied first; its recording goes there too
+        shutil.rmtree(args.runs / FINGERPRINT_FOLDER, ignore_errors=True)
+        episodes, robot_eps = FINGERPRINT_EPISODES, FINGERPRINT_ROBOT_EPISODES
+        args.record = str(args.runs / FINGERPRINT_FOLDER / "episode.rrd")
     rows, extra, robot = [], {}, {}
     blocks = [int(b) for b in args.blocks.split(",")]
     if unknown := [b for b in blocks if b not in SCALES[args.scale][0]]:
@@ -256,18 +304,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in blocks:
         policy = load_policy(runs[n])
         outcomes = env_rates(policy, n, episodes, args.seed)
-        robot[n] = robot_runs(policy, n, robot_eps, args.seed)
+        robot[n] = robot_runs(policy, n, robot_eps, args.seed,
+                              None if args.fingerprint else FRAME_EVERY)
         trained = training_row(n, Path(runs[n]))
         new = [*([trained] if trained else []), *rows_for(n, outcomes, robot[n])]
         rows += new
         extra[f"{n} blocks"] = summary(outcomes, robot[n], args.seed)
+        if args.fingerprint:
+            extra[f"{n} blocks"]["fingerprint"] = fingerprint_extra(policy, Path(runs[n]),
+                                                                   outcomes, robot[n])
         for row in new:
             print(f"{row.label}: SR {row.ours['SR']:.3f}")
     record(Path(args.record), robot)
     write_results(NAME, rows, title="Target stacking: env backends vs Baxter-executed (SR)",
                   config={"scale": args.scale, "seed": args.seed, "runs": runs,
                           "reward": args.reward, "env_episodes": episodes,
-                          "robot_episodes": robot_eps},
+                          "robot_episodes": robot_eps,
+                          **({"fingerprint": True} if args.fingerprint else {})},
                   wall_time_s=time.perf_counter() - start,
                   notes=notes_for(extra, args.scale, args.reward),
                   out_dir=args.results, extra=extra)

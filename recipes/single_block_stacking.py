@@ -34,6 +34,7 @@ prediction and by ground truth) and a rerun recording of Baxter placing
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
 import tempfile
 import time
@@ -48,14 +49,22 @@ from goalrl.core.results import Row, write_results
 from goalrl.experiments.cells import run_cells
 from goalrl.experiments.stability_recipes import (
     FitCell,
+    fingerprint_args,
     fit_cell,
+    model_fingerprint,
     run_folder,
     scale_of,
     stability_parser,
 )
 from goalrl.placement import scenes as sb
 from goalrl.placement.candidates import CONFIGURATIONS
-from goalrl.placement.evaluation import SceneOutcome, evaluate_scene, metrics, summarize
+from goalrl.placement.evaluation import (
+    CandidateOutcome,
+    SceneOutcome,
+    evaluate_scene,
+    metrics,
+    summarize,
+)
 from goalrl.placement.windows import SIDE, window_dataset
 from goalrl.robot.recording import record_robot
 from goalrl.towers.layout import index_path, read_index
@@ -77,11 +86,19 @@ SOURCES = {"towers": ("4B-2D-Uni", "4B-2D-NonUni", "6B-2D-Uni", "6B-2D-NonUni"),
            "placement": PLACEMENT_GROUPS}
 SMOKE_SCENES = "0"
 SMOKE_PLACEMENTS = 1
+# --fingerprint (goalrl.core.fingerprint; fresh data and runs: stability_recipes.fingerprint_args,
+# its epochs: scale_of): both classifiers trained on 3 scenes per group, not the kit's 4: the
+# fewest with a train split (scene 0 or 2, both stable; the unstable 1 is test), as unstable
+# placement scenes are rare (seconds of sampling each); scene 0 scored; Baxter makes 1 placement
+# (a predicted-stable candidate, else, when the recorded run placed them too, a
+# ground-truth-stable one): it loads Baxter and runs 2 s of physics
+FINGERPRINT_PER_GROUP, FINGERPRINT_SCENES, FINGERPRINT_PLACEMENTS = 3, "0", 1
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
     start = time.perf_counter()
+    stable_cut = _fingerprint_cut(args) if args.fingerprint else None
     runs = {args.train_on: args.run} if args.run else _model_runs(args)
     other = {name: run for name, run in runs.items() if name != args.train_on}
     streams = np.random.default_rng(args.seed).spawn(len(sb.STRUCTURES))  # one per scene
@@ -95,19 +112,23 @@ def main(argv: list[str] | None = None) -> int:
             out = evaluate_scene(scene, _scorer(runs[args.train_on]), Path(tmp) / f"scene{i}",
                                  None if args.no_robot else rng, max_placements=max_place,
                                  frame_every=1, others={n: _scorer(r) for n, r in other.items()},
-                                 place_stable=not max_place)
+                                 place_stable=not max_place if stable_cut is None else stable_cut,
+                                 max_total=None if stable_cut is None else FINGERPRINT_PLACEMENTS)
             results.append(out)
             _figure(scene, out, args.results / f"{NAME}_scene{i}.png")
             print(f"scene {i}: {summarize(out)}")
     rows = [row for out in results for row in _rows(out)] + [_overall(results)]
     recording = _record(results, args.results / f"{NAME}.rrd")
+    behaviour = _fingerprint_extra(args, runs, results) if args.fingerprint else {}
     write_results(
         NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
         config={**_config(args), "runs": {n: str(r) for n, r in runs.items()}, "scenes": scenes,
-                "max_placements": max_place, "robot": not args.no_robot},
+                "max_placements": max_place, "robot": not args.no_robot,
+                **({"fingerprint": True} if args.fingerprint else {})},
         wall_time_s=time.perf_counter() - start, notes=_notes(args, max_place),
         out_dir=args.results,
-        extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording},
+        extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording,
+               **behaviour},
     )
     return 0
 
@@ -121,7 +142,44 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
     p.add_argument("--max-placements", type=int, default=None, help="per scene")
     p.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
-    return p.parse_args(argv)
+    return fingerprint_args(p.parse_args(argv))
+
+
+def _fingerprint_cut(args: argparse.Namespace) -> bool:
+    """Cut ``args`` to the fingerprint's budget (``FINGERPRINT_*``; ``--run`` ignored: both
+    classifiers are trained here); whether the recorded command placed the ground-truth-stable
+    candidates too (no placement cap)."""
+    smoke = args.scale == "smoke"
+    place_stable = not (args.max_placements or (SMOKE_PLACEMENTS if smoke else None))
+    args.run, args.per_group = None, FINGERPRINT_PER_GROUP
+    args.scenes = args.scenes or (SMOKE_SCENES if smoke else FINGERPRINT_SCENES)
+    args.max_placements = FINGERPRINT_PLACEMENTS
+    return place_stable
+
+
+def _fingerprint_extra(args: argparse.Namespace, runs: dict[str, Path],
+                       results: list[SceneOutcome]) -> dict[str, Any]:
+    """The fingerprint's sensitive outputs: each classifier's ``model_fingerprint`` (parameter
+    sha256, P(stable) of its test scenes) and, per scene, every candidate's probabilities, truths
+    and Baxter's result (a sha256 of the poses and joints it logged)."""
+
+    def candidate(o: CandidateOutcome) -> dict[str, Any]:
+        logs = [b"".join(a.tobytes() for a in (log.ee, log.centers, log.quaternions,
+                                               np.array(list(log.joints.values()))))
+                for log in o.logs]
+        return {"p_stable": o.p_stable, "others": o.others, "truth": o.truth, "oracle": o.oracle,
+                "placed": o.placed, "attempts": o.attempts, "logs_sha256": _sha(logs)}
+
+    return {"classifiers": {name: model_fingerprint(run, _window_data(args, name), None)
+                            for name, run in runs.items()},
+            "candidates": {r.index: [candidate(o) for o in r.outcomes] for r in results}}
+
+
+def _sha(chunks: Any) -> str:
+    h = hashlib.sha256()
+    for chunk in chunks:
+        h.update(chunk)
+    return h.hexdigest()
 
 
 def _scene_list(text: str | None) -> list[int]:

@@ -76,12 +76,14 @@ def evaluate_scene(scene: sb.TestScene, scorer: Scorer, out_dir: str | os.PathLi
                    rng: np.random.Generator | None = None, attempts: int = 3,
                    max_placements: int | None = None,
                    frame_every: int | None = None, others: Mapping[str, Scorer] | None = None,
-                   window: bool = True, place_stable: bool = False) -> SceneOutcome:
+                   window: bool = True, place_stable: bool = False,
+                   max_total: int | None = None) -> SceneOutcome:
     """Candidates of ``scene`` scored by ``scorer`` (and by each of ``others``, for comparison);
     Baxter places the predicted-stable ones when ``rng`` is given (execution noise), at most
     ``max_placements`` of them (None: all, in candidate order), grabbing camera frames when
     ``frame_every`` is set; ``place_stable``: also the ground-truth-stable ones predicted unstable
-    (the robot's own success rate, beside the paper's metric). ``window``: candidate masks at the
+    (the robot's own success rate, beside the paper's metric); ``max_total``: at most this many
+    placements in all (None: no cap; a fingerprint's cut). ``window``: candidate masks at the
     one training scale (``placement.windows``); False: each cropped to fit (the fit camera)."""
     mask = foreground_mask(scene.image, scene.background)
     surface = top_surface(mask)
@@ -94,7 +96,8 @@ def evaluate_scene(scene: sb.TestScene, scorer: Scorer, out_dir: str | os.PathLi
                                                    px_per_m=px), strict=True):
             o.others[name] = p
     if rng is not None:
-        _place(scene.structure, outcomes, rng, attempts, max_placements, frame_every, place_stable)
+        _place(scene.structure, outcomes, rng, attempts, max_placements, frame_every, place_stable,
+               max_total)
     return SceneOutcome(scene.index, surface, outcomes, _com_choice(scene.structure, outcomes),
                         rng is not None)
 
@@ -171,13 +174,13 @@ def _outcome(scene: sb.TestScene, cand: Candidate, p_stable: float) -> Candidate
 
 def _place(structure: Scene, outcomes: list[CandidateOutcome], rng: np.random.Generator,
            attempts: int, max_placements: int | None, frame_every: int | None,
-           place_stable: bool) -> None:
+           place_stable: bool, max_total: int | None = None) -> None:
     from goalrl.robot.place import place_block  # loads Baxter: only when placing
 
     chosen = [o for o in outcomes if o.predicted][:max_placements]
     if place_stable:
         chosen += [o for o in outcomes if o.truth and not o.predicted]
-    for o in chosen:
+    for o in chosen[:max_total]:
         r = place_block(structure, o.block, rng, attempts=attempts, frame_every=frame_every)
         o.placed, o.attempts = r.success, len(r.attempts)
         o.logs = [log for a in r.attempts for log in a.logs]
