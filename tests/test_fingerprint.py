@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,8 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 RECIPE = ["recipes/target_stacking.py", "--scale", "smoke", "--blocks", "2", "--variants",
           "gdqn+or", "--seeds", "1", "--no-progress"]
 RESULTS = Path("results") / "target_stacking.json"
-REWARDS = Path("goalrl") / "envs" / "rewards.py"
-SHAPING = "return sparse_reward(achieved, next_achieved, desired) + torch.sign(delta)"
+ENV_FILE = Path("goalrl") / "envs" / "stacking.py"  # the env's own reward (TargetStackingEnv._reward)
+SHAPING = "r = r + torch.sign(self.outcome_overlap - prev_overlap).unsqueeze(1).float()"
 
 
 def test_outputs_leave_out_timings_paths_and_text() -> None:
@@ -77,12 +78,12 @@ def _check(root: Path, capsys: pytest.CaptureFixture[str], *extra: str) -> tuple
 def test_a_behaviour_preserving_edit_passes_by_replay(clone: Path, tmp_path: Path, capsys) -> None:
     root = _copy(clone, tmp_path)
     capsys.readouterr()
-    path = root / REWARDS
+    path = root / ENV_FILE
     text = path.read_text()
-    renamed = text.replace("delta = overlap_ratio(after, desired) - overlap_ratio(achieved, desired)",
-                           "change = overlap_ratio(after, desired) - overlap_ratio(achieved, desired)")
-    renamed = renamed.replace(SHAPING, SHAPING.replace("delta", "change"))
-    assert renamed != text
+    head, rest = text.split("    def _reward(", 1)
+    body, tail = rest.split("    # ---", 1)
+    renamed = head + "    def _reward(" + re.sub(r"\br\b", "score", body) + "    # ---" + tail
+    assert renamed != text and "score = success.to(torch.float32)" in renamed
     path.write_text(renamed)
     code, out = _check(root, capsys, "--no-replay")
     assert code == 1 and "not replayed (--no-replay)" in out
@@ -91,7 +92,7 @@ def test_a_behaviour_preserving_edit_passes_by_replay(clone: Path, tmp_path: Pat
     assert "replayed in" in out and "recorded as verified" in out
     assert "1 verified (1 by replay)" in out
     verified = json.loads((root / RESULTS).read_text())["fingerprint"]["verified"]
-    assert verified["files"][REWARDS.as_posix()] is not None
+    assert verified["files"][ENV_FILE.as_posix()] is not None
     code, out = _check(root, capsys, "--no-replay")  # the verified record makes it fast again
     assert code == 0 and "verified by replay" in out
 
@@ -99,10 +100,10 @@ def test_a_behaviour_preserving_edit_passes_by_replay(clone: Path, tmp_path: Pat
 def test_a_one_ulp_reward_change_fails_naming_the_file(clone: Path, tmp_path: Path, capsys) -> None:
     root = _copy(clone, tmp_path)
     capsys.readouterr()
-    path = root / REWARDS
+    path = root / ENV_FILE
     text = path.read_text()
     assert SHAPING in text
-    # 1.0000001 is the float32 after 1.0: the shaping term's +-1 moved by one ulp
+    # 1.0000001 is the float32 after 1.0: the overlap shaping term's +-1 moved by one ulp
     path.write_text(text.replace(SHAPING, SHAPING + " * 1.0000001"))
     code, out = _check(root, capsys)
     assert code == 1
