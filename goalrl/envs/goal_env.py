@@ -43,7 +43,60 @@ def count_spec(batch: torch.Size) -> Unbounded:
 
 
 class GoalEnvBase(EnvBase):
-    """Base of the goalrl envs: discrete action spec, done/reward specs, seeding, reset masks."""
+    """Base of the goalrl envs: discrete action spec, done/reward specs, seeding, reset masks.
+
+    Not an env by itself (no id, not registered): ``GridNavigationEnv``, ``TargetStackingEnv``
+    and new tasks (tests/test_new_task.py's bit flipping) subclass it and fill in the rest.
+
+    ## Description
+
+    A TorchRL ``EnvBase`` with ``batch_size=[N]`` (N >= 1) on the CPU: N goal-conditioned episodes
+    stepped at once. Subclasses set ``_action_names``, ``observation_spec`` and ``_reset`` /
+    ``_step``. ``maybe_reset`` replaces TorchRL's masked merge by a plain update, which is valid
+    because every goalrl ``_reset`` returns, for the envs it does not reset, exactly the entries
+    they already hold.
+
+    ## Action Space
+
+    ``Categorical(len(_action_names))``, int64 [N] (``action_names`` lists them by value).
+    ``read_action`` returns the action as int64 [N] and raises ``ValueError`` naming the choices
+    for a value out of range (``invalid action 4; choose one of 0=left, ...``) or a float tensor.
+
+    ## Observation Space
+
+    Set by the subclass. The convention (``grid_spec``, ``flag_spec``, ``count_spec``): uint8
+    [N, H, W] occupancy grids with values 0 / 1 (row 0 at the top, column 0 at the left) under
+    ``observation``, ``achieved_goal`` and ``desired_goal`` (``GRID_KEYS``), bool [N, 1] flags
+    and int64 [N, 1] counters. The base sets the rest of the specs: ``reward_spec`` float32
+    [N, 1] (``Unbounded``) and ``done_spec`` with ``done``, ``terminated`` and ``truncated``,
+    bool [N, 1] each.
+
+    ## Rewards
+
+    Set by the subclass (``goalrl.envs.registry.REWARDS`` names the rewards of the library).
+
+    ## Starting State
+
+    Set by the subclass's ``_reset``; ``reset_mask`` gives the envs to reset (the ``"_reset"``
+    entry, else all). Randomness comes from the env's own ``torch.Generator`` (``randint``),
+    seeded by ``seed``; the global torch / numpy RNGs stay untouched.
+
+    ## Episode End
+
+    Set by the subclass: ``terminated`` for the task's own ends, ``truncated`` for a time limit,
+    ``done`` = either.
+
+    ## Arguments
+
+    ``GoalEnvBase(batch_size, seed)``: ``batch_size`` ``[N]`` (an int, a sequence or a
+    ``torch.Size``; anything but one dimension >= 1 raises ``ValueError``); ``seed`` an int, or
+    None for fresh entropy (``secrets.randbits(63)``); ``set_seed`` reseeds.
+
+    ## Version History
+
+    The base has no id of its own; the versions of the envs built on it are those of their
+    Gymnasium ids (``goalrl.envs.gym``, docs/envs.md).
+    """
 
     _action_names: tuple[str, ...] = ()
 

@@ -21,23 +21,75 @@ MOVES = torch.tensor([[0, -1], [0, 1], [-1, 0], [1, 0]], dtype=torch.int64)
 
 
 class GridNavigationEnv(GoalEnvBase):
-    """Batched navigation to a random goal on a ``size x size`` grid.
+    """Batched navigation to a random goal on a ``size x size`` grid (registered as ``navigation``).
 
-    Args:
-        size: side of the square grid, >= 2 (the paper uses 5 and 7).
-        batch_size: ``[N]``, the number of envs stepped at once.
-        max_steps: time limit in steps (truncation); None (default): none, the episode ends only
-            at the goal (the paper).
-        seed: seed of the env's generator (random when None).
+    ## Description
 
-    Keys (N envs, H = W = size):
-        observation, achieved_goal: uint8 [N, H, W], one-hot of the agent cell.
-        desired_goal:               uint8 [N, H, W], one-hot of the goal cell.
-        action:                     int64 [N] in {0: left, 1: right, 2: up, 3: down}.
-        next/reward:                float32 [N, 1], 1.0 on reaching the goal, else 0.0.
-        next/done, terminated, truncated, is_success: bool [N, 1].
-        shortest_path:              int64 [N, 1], Manhattan distance start -> goal of the episode.
-        episode_steps:              int64 [N, 1], steps taken so far in the episode.
+    The paper's "Toy Example with Goal Integration": every episode draws a random start and a
+    different random goal cell; the agent walks to the goal one cell a step. A goal-conditioned
+    agent (GDQN) sees the goal grid beside the state grid; one model serves every goal of a size.
+    ``batch_size=[N]`` episodes are stepped at once with torch ops (TorchRL ``EnvBase``, CPU);
+    finished envs are reset through TorchRL's ``"_reset"`` mask, so a ``Collector`` auto-resets.
+    The Gymnasium ids ``goalrl/GridNavigation-v1`` / ``-v0`` run one copy (``goalrl.envs.gym``).
+
+    ## Action Space
+
+    ``Categorical(4)``, int64 [N]: 0 left, 1 right, 2 up, 3 down (one cell; row 0 is the top).
+    A move off the grid leaves the agent in place. A value out of range raises ``ValueError:
+    invalid action 4; choose one of 0=left, 1=right, 2=up, 3=down``; a float tensor raises
+    ``ValueError: action must be an integer tensor, ...``.
+
+    ## Observation Space
+
+    A TensorDict with batch size [N] (H = W = ``size``; ``next/...`` after a step):
+
+    | key | shape, dtype | meaning |
+    |---|---|---|
+    | ``observation`` | [N, H, W] uint8 (``Binary``) | one-hot of the agent's cell |
+    | ``achieved_goal`` | [N, H, W] uint8 | the same grid (the state as a goal) |
+    | ``desired_goal`` | [N, H, W] uint8 | one-hot of the goal cell |
+    | ``is_success`` | [N, 1] bool | the agent reached the goal on this step |
+    | ``shortest_path`` | [N, 1] int64 | Manhattan distance start -> goal, fixed per episode |
+    | ``episode_steps`` | [N, 1] int64 | steps taken in the episode |
+    | ``done``, ``terminated``, ``truncated`` | [N, 1] bool | the done spec |
+    | ``next/reward`` | [N, 1] float32 | the reward spec (``Unbounded``) |
+
+    ## Rewards
+
+    +1.0 on the step that reaches the goal, else 0.0 (the paper: "The agent only receive reward +1
+    when reaching the current goal"); equal to ``goalrl.envs.rewards.sparse_reward`` of the grids,
+    so hindsight relabelling can recompute it. The paper's SR counts an episode as a success only
+    when it reaches the goal in ``shortest_path`` steps (``goalrl.agents.epochs``).
+
+    ## Starting State
+
+    Start uniform over the ``size * size`` cells; goal uniform over the other ``size * size - 1``
+    cells (never the start), both from the env's own ``torch.Generator``; ``episode_steps`` 0.
+
+    ## Episode End
+
+    Terminated when the agent reaches the goal, and only there, as in the paper ("The episode only
+    terminates once the agent reaches the goal"). Truncated after ``max_steps`` steps when it is
+    set (an option, off by default; ``goalrl/GridNavigation-v0`` sets 4 x size).
+
+    ## Arguments
+
+    ``GridNavigationEnv(size=5, batch_size=(1,), max_steps=None, seed=None)``
+
+    * ``size``: side of the square grid, >= 2 (the paper uses 5 and 7).
+    * ``batch_size``: ``[N]`` (or an int), the number of envs stepped at once, N >= 1.
+    * ``max_steps``: time limit in steps (truncation), >= 1; None (default): none, the episode ends
+      only at the goal (the paper).
+    * ``seed``: seed of the env's generator (fresh entropy when None); the same seed gives the same
+      episodes. ``make_env("navigation", size=..., max_steps=...)`` builds it by name.
+
+    ## Version History
+
+    The versions are those of the Gymnasium ids (``goalrl.envs.gym``, docs/envs.md):
+
+    * v1 (18cff9b, issue 17): no time limit by default; ``max_steps=K`` truncates.
+    * v0 (0e67e71, the first registered id; the batched env itself from f6051f0): truncated after
+      4 x size steps by default.
     """
 
     _action_names = ("left", "right", "up", "down")

@@ -54,7 +54,62 @@ AGENT_RGB, GOAL_RGB, EMPTY_RGB = (200, 140, 80), (120, 200, 120), (240, 240, 240
 
 
 class GoalGymEnv(gym.Env):
-    """A Gymnasium goal env running one copy of a batched goalrl env (batch_size=[1])."""
+    """A Gymnasium goal env running one copy of a batched goalrl env (batch_size=[1]).
+
+    The base of the registered adapters (``ENV_IDS``); a subclass names its ``core_class``.
+
+    ## Description
+
+    ``gym.Env`` over ``core_class(batch_size=[1], **kwargs)``, so the rules exist once (in the
+    TorchRL env); a goal env in the Gymnasium-Robotics sense (Dict observation with
+    ``achieved_goal`` / ``desired_goal``, ``compute_reward``), usable by SB3's
+    ``HerReplayBuffer``. TorchRL's ``GymEnv`` can wrap it back.
+
+    ## Action Space
+
+    ``Discrete(len(core.action_names))``; an action outside it raises ``ValueError`` naming the
+    choices. ``step`` before ``reset`` raises ``RuntimeError``.
+
+    ## Observation Space
+
+    ``Dict`` of ``observation``, ``achieved_goal``, ``desired_goal``, each ``Box(0, 1, (H, W),
+    uint8)`` (``flat=True``: ``Box(0, 1, (H * W,), uint8)``), copies of the core's grids. ``info``
+    holds the core's other entries as Python scalars or numpy arrays (navigation:
+    ``is_success``, ``shortest_path``, ``episode_steps``; stacking: ``is_success``,
+    ``collision``, ``collapse``, ``overlap_ratio``, ``episode_steps``, ``blocks_placed``,
+    ``target_index`` and ``outcome``, a uint8 [H, W] array even when ``flat``) and, after a step,
+    ``previous_achieved_goal`` (the achieved goal before it, shaped as the observation).
+
+    ## Rewards
+
+    The core's reward of the step, as a float. ``compute_reward(achieved_goal, desired_goal,
+    info)`` recomputes it, float32 over leading dims (a float for one transition): the shaped
+    rewards read ``info["previous_achieved_goal"]`` and ``info["outcome"]``, and a transition
+    whose info says ``collision`` or ``collapse`` scores 0; keep infos in the replay buffer
+    (``HerReplayBuffer(copy_info_dict=True)``).
+
+    ## Starting State
+
+    The core's. ``reset(seed=S)`` reseeds the core's generator (``core.set_seed(S)``), so the same
+    seed gives the same episodes.
+
+    ## Episode End
+
+    The core's: ``terminated`` and ``truncated`` are its flags (the time limit is the core's
+    ``max_steps``); ``gym.make(id, max_episode_steps=K)`` adds Gymnasium's ``TimeLimit`` on top.
+
+    ## Arguments
+
+    ``render_mode``: None or ``"rgb_array"`` (state cells (200, 140, 80), goal cells (120, 200,
+    120), empty (240, 240, 240), 16 x 16 px per cell: uint8 [16 H, 16 W, 3]; ``render_fps`` 4);
+    ``flat``: [H * W] vectors instead of [H, W] grids (SB3's MLP policies prefer them); every other
+    keyword goes to the core env (``size``, ``n_blocks``, ``reward``, ``backend``, ``grid_size``,
+    ``max_steps``, ``seed``, ...).
+
+    ## Version History
+
+    See the module docstring and docs/envs.md (the ids' table).
+    """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
     core_class: type[GoalEnvBase]
@@ -171,13 +226,91 @@ def _failed(info: Any, shape: torch.Size) -> torch.Tensor | None:
 
 
 class GridNavigationGymEnv(GoalGymEnv):
-    """Gymnasium ``goalrl/GridNavigation-v1``: GridNavigationEnv at N = 1 (see its docstring)."""
+    """Gymnasium ``goalrl/GridNavigation-v1``: GridNavigationEnv at N = 1 (see its docstring).
+
+    ## Description
+
+    Walk to a goal drawn anew each episode on a ``size x size`` grid (the paper's toy example).
+
+    ## Action Space
+
+    ``Discrete(4)``: 0 left, 1 right, 2 up, 3 down; a move off the grid leaves the agent in place.
+
+    ## Observation Space
+
+    ``Dict(observation, achieved_goal, desired_goal)``, each ``Box(0, 1, (size, size), uint8)``
+    (``flat=True``: ``(size * size,)``): one-hot of the agent's cell (twice) and of the goal's.
+    ``info``: ``is_success`` (bool), ``shortest_path`` (int, Manhattan distance start -> goal),
+    ``episode_steps`` (int) and, after a step, ``previous_achieved_goal``.
+
+    ## Rewards
+
+    1.0 on the step that reaches the goal, else 0.0 (``compute_reward`` gives the same from
+    ``achieved_goal`` / ``desired_goal``).
+
+    ## Starting State
+
+    Start uniform over the cells, goal uniform over the other cells.
+
+    ## Episode End
+
+    Terminated at the goal, and only there: no time limit by default. ``max_steps=K`` truncates
+    after K steps; ``gym.make(..., max_episode_steps=K)`` adds Gymnasium's TimeLimit on top.
+
+    ## Arguments
+
+    ``gym.make("goalrl/GridNavigation-v1", size=5, max_steps=None, seed=None, flat=False,
+    render_mode=None)``.
+
+    ## Version History
+
+    * v1 (18cff9b, issue 17): no time limit by default (the paper: the episode ends only at the
+      goal).
+    * v0 (0e67e71): truncated after 4 x size steps by default (``GridNavigationGymEnvV0``).
+    """
 
     core_class = GridNavigationEnv
 
 
 class GridNavigationGymEnvV0(GridNavigationGymEnv):
-    """Gymnasium ``goalrl/GridNavigation-v0``: as v1 with the old default time limit of 4 x size."""
+    """Gymnasium ``goalrl/GridNavigation-v0``: as v1 with the old default time limit of 4 x size.
+
+    ## Description
+
+    ``GridNavigationGymEnv`` (see it for the task), kept so that code written for v0 gets the
+    episodes it got.
+
+    ## Action Space
+
+    ``Discrete(4)``: 0 left, 1 right, 2 up, 3 down.
+
+    ## Observation Space
+
+    As v1: ``Dict(observation, achieved_goal, desired_goal)``, each ``Box(0, 1, (size, size),
+    uint8)`` (``flat=True``: ``(size * size,)``); the same ``info``.
+
+    ## Rewards
+
+    As v1: 1.0 on reaching the goal, else 0.0.
+
+    ## Starting State
+
+    As v1.
+
+    ## Episode End
+
+    Terminated at the goal; truncated after ``max_steps`` steps, by default 4 x ``size`` (20 on the
+    default 5 x 5 grid); an explicit ``max_steps`` overrides it.
+
+    ## Arguments
+
+    As v1; ``max_steps`` defaults to ``V0_STEPS_PER_CELL * size`` = 4 x size.
+
+    ## Version History
+
+    * v0 (0e67e71): first version. Superseded by v1 (18cff9b, issue 17), which has no time limit by
+      default.
+    """
 
     def __init__(self, render_mode: str | None = None, flat: bool = False, **kwargs: Any) -> None:
         kwargs.setdefault("max_steps", V0_STEPS_PER_CELL * int(kwargs.get("size", 5)))
@@ -185,7 +318,62 @@ class GridNavigationGymEnvV0(GridNavigationGymEnv):
 
 
 class TargetStackingGymEnv(GoalGymEnv):
-    """Gymnasium ``goalrl/TargetStacking-v1`` (``-v0``: ``pool="v0"``): TargetStackingEnv at N = 1."""
+    """Gymnasium ``goalrl/TargetStacking-v1`` (``-v0``: ``pool="v0"``): TargetStackingEnv at N = 1.
+
+    ## Description
+
+    Rebuild a target structure block by block (the paper's target stacking; see
+    ``TargetStackingEnv`` for the rules: collision, release at vertical contact, stability by the
+    ``backend``, collapse). ``goalrl/TargetStacking-v0`` is this class with ``pool="v0"``.
+
+    ## Action Space
+
+    ``Discrete(3)``: 0 left, 1 right, 2 down (one cell each).
+
+    ## Observation Space
+
+    ``Dict(observation, achieved_goal, desired_goal)``, each ``Box(0, 1, (H, W), uint8)``,
+    (H, W) = ``grid_size`` (default (8, 12); ``flat=True``: ``(H * W,)``): the state (placed blocks
+    plus the moving block, twice) and the target grid. ``info``: ``is_success``, ``collision``,
+    ``collapse`` (bool), ``overlap_ratio`` (float), ``episode_steps``, ``blocks_placed``,
+    ``target_index`` (int), ``outcome`` (uint8 [H, W]: the scene before the next spawn) and, after
+    a step, ``previous_achieved_goal``.
+
+    ## Rewards
+
+    ``reward=`` "sparse" (default), "overlap", "distance" or "placement" (ours), as in
+    ``TargetStackingEnv``; every reward is 0 on a failed step. ``compute_reward`` recomputes the
+    first three from ``achieved_goal``, ``desired_goal`` and the infos (``previous_achieved_goal``,
+    ``outcome``, ``collision``, ``collapse``) and raises for "placement", whose release events are
+    not in the grids.
+
+    ## Starting State
+
+    A target drawn uniformly from the pool for ``n_blocks`` (v1 or v0); its first block at row 0
+    and a uniformly random column; the rest of the scene empty.
+
+    ## Episode End
+
+    Terminated on a collision (a spawn onto the structure included), a collapse, or after the last
+    block (success iff the structure equals the target); truncated after ``max_steps`` (default
+    ``n_blocks * (H + W)``).
+
+    ## Arguments
+
+    ``gym.make("goalrl/TargetStacking-v1", n_blocks=2, backend="grid", reward="sparse",
+    grid_size=(8, 12), max_steps=None, seed=None, pool="v1", flat=False, render_mode=None, ...)``:
+    every ``TargetStackingEnv`` keyword is accepted.
+
+    ## Version History
+
+    * v1 (18cff9b, issue 17): the v1 pools (goal-free ceiling 0.25 / 0.18 / 0.15 for 2 / 3 / 4
+      blocks). In both ids from then on: rewards per event (a spawn is never scored, a failed step
+      scores 0; before, the distance reward paid +1 for a collapse and -1 for a correct
+      placement); ``sparse`` unchanged.
+    * v0 (0e67e71): the v0 pools (``pool="v0"``), rewards sparse / overlap / distance; faster steps
+      with the same episodes (aef6bf4, 57d4355); ``reward="placement"`` added beside the unchanged
+      settings (996123f).
+    """
 
     core_class = TargetStackingEnv
     has_outcome = True

@@ -138,7 +138,62 @@ def _target(placements: list[Placement], grid: np.ndarray, grid_size: tuple[int,
 
 
 class UnseenTargetStackingEnv(TargetStackingEnv):
-    """The stacking env whose targets are ``random_pool(n_blocks, split, target_seed)``."""
+    """The stacking env whose targets are ``random_pool(n_blocks, split, target_seed)``.
+
+    Registered as ``stacking-unseen`` (factory ``make_unseen_env``, which reads ``split`` and
+    ``target_seed`` from ``TrainConfig.extra``); it has no Gymnasium id.
+
+    ## Description
+
+    Ours, beyond the paper: ``TargetStackingEnv`` (its rules, events and rewards unchanged) on the
+    seeded random structures of this module instead of a versioned pool. Structures are standing
+    and buildable at every prefix; a hash of each structure's grid puts about 20 % of them in the
+    held-out ``"test"`` split, so a policy trained on ``split="train"`` and rolled on
+    ``split="test"`` meets only structures it never trained on. Targets sit at their own left-most
+    column (not centred). ``pool_version`` is ``"random-<split>"``.
+
+    ## Action Space
+
+    As ``TargetStackingEnv``: ``Categorical(3)``, int64 [N]: 0 left, 1 right, 2 down.
+
+    ## Observation Space
+
+    As ``TargetStackingEnv`` (same keys, shapes and dtypes): ``observation``, ``achieved_goal``,
+    ``desired_goal``, ``outcome`` uint8 [N, 8, 12] by default; ``overlap_ratio`` float32 [N, 1];
+    ``is_success``, ``collision``, ``collapse``, ``done``, ``terminated``, ``truncated`` bool
+    [N, 1]; ``episode_steps``, ``blocks_placed``, ``target_index`` int64 [N, 1], the last an index
+    into this env's ``pool``; ``next/reward`` float32 [N, 1].
+
+    ## Rewards
+
+    As ``TargetStackingEnv``: ``reward=`` "sparse" (default), "overlap", "distance" or "placement".
+
+    ## Starting State
+
+    As ``TargetStackingEnv``, with the target drawn uniformly from the split's structures (seed 0:
+    115 / 470 / 648 train and 35 / 130 / 152 held-out structures for 2 / 3 / 4 blocks).
+
+    ## Episode End
+
+    As ``TargetStackingEnv``: terminated on collision, collapse or after the last block; truncated
+    after ``max_steps`` (default ``n_blocks * (H + W)``).
+
+    ## Arguments
+
+    ``UnseenTargetStackingEnv(*, n_blocks=3, split="train", target_seed=0, **kwargs)``
+
+    * ``n_blocks``: 2, 3 or 4 (the block counts with a default structure count, ``STRUCTURES``).
+    * ``split``: "train" or "test" (held out); anything else raises ``ValueError``.
+    * ``target_seed``: seed of the structure draw (``random_structures``), not of the episodes.
+    * ``kwargs``: the other ``TargetStackingEnv`` keywords (``backend``, ``reward``,
+      ``batch_size``, ``max_steps``, ``seed``, ...); ``pool_targets`` is set here.
+
+    ## Version History
+
+    * 48527a5: registered in ``goalrl.envs.registry`` as the stacking spec on this factory; the
+      pool is passed as ``pool_targets`` instead of being rebuilt after ``__init__``.
+    * 01803b1: first version (``stacking-unseen`` registered on import of this module).
+    """
 
     def __init__(self, *, n_blocks: int = 3, split: str = "train", target_seed: int = DEFAULT_SEED,
                  **kwargs: Any) -> None:

@@ -65,25 +65,123 @@ def _copy_rows(dst: torch.Tensor, rows: torch.Tensor, src: torch.Tensor, inplace
 class TargetStackingEnv(GoalEnvBase):
     """Batched target stacking on a grid map; stability by ``backend`` on every release.
 
-    Args:
-        n_blocks: blocks per target; a pool exists for 2, 3, 4, 5 and 6.
-        backend: "grid" (analytic), "pymunk" or "pybullet", or a Backend instance.
-        reward: "sparse", "overlap", "distance" or "placement" (``goalrl.envs.registry.REWARDS``).
-        batch_size: ``[N]``.
-        grid_size: (H, W) cells; default ``DEFAULT_GRID_SIZE`` = (8, 12), which fits every pool.
-        max_steps: time limit (truncation); default ``n_blocks * (H + W)``.
-        seed: seed of the env's generator.
-        cache: cache stability by structure (False: ask the backend on every release).
-        check_kwargs: passed to ``check_stability`` (seconds, hz, tau, early_exit).
-        targets: names of the pool targets to draw from (default: the whole pool).
-        pool: target pool version (``goalrl.envs.targets.POOLS``): "v1" (default) or "v0".
-        pool_targets: the targets themselves (a custom pool, e.g. ``goalrl.envs.random_targets``);
-            replaces the versioned pool.
+    Registered as ``stacking``; the Gymnasium ids ``goalrl/TargetStacking-v1`` / ``-v0`` run one
+    copy (``goalrl.envs.gym``).
 
-    Keys (N envs): observation / achieved_goal (state: placed + moving block), desired_goal
-    (target), outcome (the state as the action left it, before the env spawns the next block):
-    uint8 [N, H, W]; action int64 [N] in {0: left, 1: right, 2: down}; next/reward float32 [N, 1]; done / terminated / truncated / is_success / collision / collapse bool [N, 1];
-    overlap_ratio float32 [N, 1]; episode_steps / blocks_placed / target_index int64 [N, 1].
+    ## Description
+
+    The paper's "Target Stacking Environment": rebuild a target structure block by block. Each
+    episode draws a target from the pool for ``n_blocks`` (``goalrl.envs.targets.POOLS``, version
+    ``pool``); its blocks are spawned one at a time, with the target's orientations, in the top
+    rows at a random column, and the agent moves each one until it is placed. One grid cell is one
+    block height: a block is 5 x 1 cells lying or 1 x 5 standing (l:w:h = 5:2:1 in 3D, the
+    orthographic front view keeps l:h = 5:1). As in the paper ("Collision and Stability
+    Detection") the env keeps a *background* map (placed blocks) and a *foreground* map (the moving
+    block); the state is their sum. A move whose incoming foreground leaves the grid or overlaps
+    the background is a *collision*: the block stays and the episode ends. A move after which a
+    cell right below the block is occupied, or the block is on the ground, is a vertical contact:
+    the block is *released* and the physics ``backend`` judges the structure's stability (cached by
+    structure, ``cache_stats``). A *collapse* ends the episode and the released block is not added
+    (achieved goals are always standing structures). Otherwise the next block is spawned; after the
+    last one the episode ends, successful iff the placed structure equals the target. The moving
+    block itself moves without physics, as in the paper. ``batch_size=[N]`` episodes are stepped at
+    once with torch ops (CPU); finished envs are reset through TorchRL's ``"_reset"`` mask.
+
+    ## Action Space
+
+    ``Categorical(3)``, int64 [N]: 0 left, 1 right, 2 down, one cell each (the paper's
+    {left, right, down}). A value out of range raises ``ValueError: invalid action 3; choose one
+    of 0=left, 1=right, 2=down``; a float tensor raises ``ValueError`` too.
+
+    ## Observation Space
+
+    A TensorDict with batch size [N] ((H, W) = ``grid_size``, default (8, 12); ``next/...`` after
+    a step):
+
+    | key | shape, dtype | meaning |
+    |---|---|---|
+    | ``observation`` | [N, H, W] uint8 (``Binary``) | state: placed blocks + the moving block |
+    | ``achieved_goal`` | [N, H, W] uint8 | the same tensor (never write to either in place) |
+    | ``desired_goal`` | [N, H, W] uint8 | the episode's target grid |
+    | ``outcome`` | [N, H, W] uint8 | the scene as the action left it, before the env spawns the next block (equals the state except on a release that spawns one; the shaped rewards read it) |
+    | ``overlap_ratio`` | [N, 1] float32 | target cells the state covers / target cells (the paper's OR) |
+    | ``is_success`` | [N, 1] bool | the last block stands and the structure equals the target |
+    | ``collision``, ``collapse`` | [N, 1] bool | this step's failure events |
+    | ``episode_steps``, ``blocks_placed`` | [N, 1] int64 | steps taken, blocks standing |
+    | ``target_index`` | [N, 1] int64 | the target's index into ``env.pool`` |
+    | ``done``, ``terminated``, ``truncated`` | [N, 1] bool | the done spec |
+    | ``next/reward`` | [N, 1] float32 | the reward spec (``Unbounded``) |
+
+    ``goal_image(i, cell_px=16)`` renders env i's target as an orthographic RGB image, uint8
+    [H * cell_px + ground band, W * cell_px, 3]; ``expert_action()`` is the scripted planner.
+
+    ## Rewards
+
+    ``reward`` names one of ``goalrl.envs.registry.REWARDS``; Δ is the change from the state before
+    the step to ``outcome`` (so a spawn is never scored), and every reward is 0 on a failed step
+    (a collision, a spawn onto the structure, a collapse). docs/envs.md has the table per event.
+
+    * ``"sparse"`` (default, the paper's): 1 when the next state reproduces the target, else 0.
+    * ``"overlap"`` (the paper's OR shaping): sparse + sign(Δ overlap ratio).
+    * ``"distance"`` (the paper's DT shaping): sparse - sign(Δ d), d the sum of the target's
+      Manhattan distance transform over the occupied cells.
+    * ``"placement"`` (ours): sparse + 1 when a released block comes to rest with all its cells in
+      the target, -1 when it rests with a cell outside, 0 on other steps. Release events are not in
+      the grids, so ``compute_reward`` and HER reject it.
+
+    The first three equal ``goalrl.envs.rewards.compute_reward(name, achieved, next_achieved,
+    desired, outcome=next outcome, failed=collision | collapse)`` exactly.
+
+    ## Starting State
+
+    Empty background; a target drawn uniformly from the pool (``target_index``); its first block,
+    in the target's first orientation, at row 0 and a uniformly random column over the
+    ``W - block width + 1`` that fit; ``episode_steps`` and ``blocks_placed`` 0.
+
+    ## Episode End
+
+    Terminated on a collision (including a next block spawned onto the structure), on a collapse,
+    or when the last block stands (``is_success`` iff the structure equals the target). Truncated
+    when ``episode_steps`` reaches ``max_steps`` (default ``n_blocks * (H + W)``: 40 / 60 / 80 steps
+    for 2 / 3 / 4 blocks on the 8 x 12 grid; the paper gives no limit, but without one a greedy
+    policy sliding a block to and fro in the air would hold a test env for ever).
+
+    ## Arguments
+
+    ``TargetStackingEnv(n_blocks=2, backend="grid", reward="sparse", batch_size=(1,),
+    grid_size=(8, 12), max_steps=None, seed=None, cache=True, check_kwargs=None, targets=None,
+    pool="v1", pool_targets=None)``
+
+    * ``n_blocks``: blocks per target; a pool exists for 2, 3, 4, 5 and 6.
+    * ``backend``: "grid" (analytic), "pymunk" or "pybullet", or a Backend instance.
+    * ``reward``: "sparse", "overlap", "distance" or "placement" (see Rewards).
+    * ``batch_size``: ``[N]`` (or an int), N >= 1.
+    * ``grid_size``: (H, W) cells; default ``DEFAULT_GRID_SIZE`` = (8, 12), which fits every pool.
+    * ``max_steps``: time limit (truncation), >= 1; default ``n_blocks * (H + W)``.
+    * ``seed``: seed of the env's generator (fresh entropy when None).
+    * ``cache``: cache stability by structure (False: ask the backend on every release).
+    * ``check_kwargs``: passed to ``check_stability`` (seconds, hz, tau, early_exit).
+    * ``targets``: names of the pool targets to draw from (default: the whole pool).
+    * ``pool``: target pool version (``goalrl.envs.targets.POOLS``): "v1" (default) or "v0".
+    * ``pool_targets``: the targets themselves (a custom pool, e.g. ``goalrl.envs.random_targets``);
+      replaces the versioned pool.
+
+    Errors name the choices, e.g. ``unknown reward 'x'; choose one of distance, overlap,
+    placement, sparse``.
+
+    ## Version History
+
+    The versions are those of the Gymnasium ids (``goalrl.envs.gym``, docs/envs.md):
+
+    * v1 (18cff9b, issue 17): the v1 pools (several targets per spawn orientation sequence, off
+      centre; goal-free ceiling 0.25 / 0.18 / 0.15 for 2 / 3 / 4 blocks), the default. In both ids:
+      rewards per event (shaping compares with ``outcome``, a failed step scores 0) and the new
+      ``outcome`` entry; ``sparse`` unchanged.
+    * Options and speed-ups that kept the episodes: ``reward="placement"`` (996123f); sorted
+      choices in error messages (5071fb8); faster steps with the same bytes (aef6bf4, 57d4355,
+      13068ff); ``pool_targets`` (48527a5).
+    * v0 (0e67e71, the first registered id; the batched env itself from beef742): the v0 pools
+      (``pool="v0"``), rewards sparse / overlap / distance.
     """
 
     _action_names = ("left", "right", "down")
@@ -393,7 +491,8 @@ class TargetStackingEnv(GoalEnvBase):
         return action
 
     def goal_image(self, i: int = 0, cell_px: int = 16) -> np.ndarray:
-        """Orthographic front view of env ``i``'s target, RGB uint8 [H * cell_px, W * cell_px, 3]."""
+        """Orthographic front view of env ``i``'s target, RGB uint8 [H * cell_px + ground band,
+        W * cell_px, 3] (``goalrl.envs.drawing.render_grid``)."""
         target = self.pool[int(self.target[i])]
         return render_grid(target.placements(self.grid_size), self.grid_size, cell_px)
 
