@@ -14,7 +14,7 @@ from goalrl.cli import main
 
 def test_the_pybullet_banner_is_captured_not_printed() -> None:
     code = ("import goalrl.backends.pybullet3d, goalrl.backends.pybullet_render, goalrl.robot.ik\n"
-            "from goalrl.backends._engine import BANNER\nprint('banner=' + BANNER)")
+            "from goalrl.backends.engine import BANNER\nprint('banner=' + BANNER)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "build time" not in done.stderr

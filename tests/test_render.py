@@ -147,3 +147,26 @@ def test_fixed_camera_puts_the_horizon_on_one_row_whatever_the_tower(fixed) -> N
         sky = (fixed.render(scene).rgb.astype(int).min(axis=2) > 240)[:, 2]  # the left column
         rows.append(int(np.nonzero(~sky)[0][0]))  # first ground row
     assert abs(rows[0] - rows[1]) <= 1 and 5 < rows[0] < 20  # 64 px: about 13 px of sky
+
+
+def test_a_renderer_leaves_no_texture_file_even_when_killed(tmp_path) -> None:
+    """The wood texture reaches pybullet through a temporary PNG deleted at once, so a render
+    worker killed with SIGKILL mid-run leaves no /tmp/goalrl-wood-*.png behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    code = ("from goalrl.towers.render import Renderer\n"
+            "from goalrl.towers.sampling import sample_tower, scene_rng\n"
+            "r = Renderer(32)\nr.render(sample_tower('4B-2D-Uni', scene_rng(0, '4B-2D-Uni', 0)))\n"
+            "print('drawn', flush=True)\nimport time\ntime.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "drawn"
+        assert list(tmp_path.glob("goalrl-wood-*")) == []  # gone while the worker still draws
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert list(tmp_path.glob("goalrl-wood-*")) == []

@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 
-from goalrl.backends._engine import pybullet as p
 from goalrl.backends._monitor import (
     Monitor,
     check_every,
@@ -20,6 +19,7 @@ from goalrl.backends._monitor import (
     validate_run_args,
 )
 from goalrl.backends.base import DEFAULT_HZ, DEFAULT_SECONDS, StabilityResult, register_backend
+from goalrl.backends.engine import pybullet as p
 from goalrl.scene import Block, Scene
 
 GRAVITY = 9.81  # m/s^2

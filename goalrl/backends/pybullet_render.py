@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image
 
-from goalrl.backends._engine import pybullet as p
+from goalrl.backends.engine import pybullet as p
 from goalrl.backends.pybullet3d import load_scene
 from goalrl.scene import Scene
 
@@ -65,7 +65,7 @@ class TinyRendererClient:
         self.client = p.connect(p.DIRECT)
         self._texture_path: str | None = None
         if texture is not None:
-            self._texture_path = _write_texture_file(texture)
+            self._texture_path = _load_texture_once(self.client, texture)
 
     def draw(
         self,
@@ -136,12 +136,10 @@ class TinyRendererClient:
         return Frame(np.ascontiguousarray(rgb), mask)
 
     def close(self) -> None:
-        """Disconnect and delete the texture file (idempotent)."""
+        """Disconnect (idempotent)."""
         if self.client >= 0:
             p.disconnect(physicsClientId=self.client)
             self.client = -1
-        if self._texture_path is not None and os.path.exists(self._texture_path):
-            os.unlink(self._texture_path)
         self._texture_path = None
 
     def __del__(self) -> None:
@@ -149,6 +147,22 @@ class TinyRendererClient:
             self.close()
         except Exception:
             pass
+
+
+def _load_texture_once(client: int, texture: np.ndarray) -> str:
+    """Load ``texture`` into pybullet's texture cache through a temporary PNG that is deleted at
+    once; the name it had (the key later ``loadTexture`` calls find the cached image under).
+
+    pybullet reads textures from files only and keeps each one it read, by name, for the life of
+    the process, through ``resetSimulation``: so no file is left behind, even by a worker killed
+    with SIGKILL later (the file lives only between these lines).
+    """
+    path = _write_texture_file(texture)
+    try:
+        p.loadTexture(path, physicsClientId=client)
+    finally:
+        os.unlink(path)
+    return path
 
 
 def _write_texture_file(texture: np.ndarray) -> str:

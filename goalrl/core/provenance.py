@@ -1,6 +1,6 @@
 """Provenance of a run: which code made a result, where and when (stored beside the numbers).
 
-``provenance()`` records the goalrl version, Python, platform, command line, time, the git
+``provenance()`` records the goalrl version, Python, platform, CPU model, command line, time, the git
 commit (and whether the tree was dirty) and ``code``: a hash of the code that ran.
 
 The code rule: every module in ``sys.modules`` whose source file lies in this checkout's
@@ -20,6 +20,7 @@ What it cannot see: third-party packages, and a file edited between import and t
 from __future__ import annotations
 
 import hashlib
+import os
 import platform
 import subprocess
 import sys
@@ -43,11 +44,25 @@ def provenance(cells: bool = True) -> dict[str, Any]:
         "goalrl_version": __version__,
         "python": platform.python_version(),
         "platform": platform.platform(),
+        "cpu": cpu_model(),
         "argv": sys.argv,
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "git": git_state(code["files"]),
         "code": code,
     }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``'s first ``model name``; ``platform.processor()``
+    where there is none) and the logical core count: timings mean little without it."""
+    name = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            name = next((line.split(":", 1)[1].strip() for line in fh
+                         if line.lower().startswith("model name")), "")
+    except OSError:
+        pass
+    return f"{name or platform.processor() or 'unknown'} ({os.cpu_count()} logical cores)"
 
 
 def loaded_code_files(root: Path = ROOT) -> list[str]:

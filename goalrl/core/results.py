@@ -110,8 +110,8 @@ def table(rows: Sequence[Row]) -> str:
     wide = {m: any(abs(v) > 1.0 for row in rows for v in (row.ours.get(m), row.paper.get(m))
                    if v is not None) for m in metrics}
     header = ["", *[f"{m} ({who})" for m, who in cols]]
-    body = [[row.label, *[_fmt(row.ours.get(m), row.spread.get(m), wide[m]) if who == "ours"
-                          else _fmt(row.paper.get(m), None, wide[m]) for m, who in cols]]
+    body = [[row.label, *[format_cell(row.ours.get(m), row.spread.get(m), wide[m]) if who == "ours"
+                          else format_cell(row.paper.get(m), None, wide[m]) for m, who in cols]]
             for row in rows]
     return markdown_table(header, body)
 
@@ -127,7 +127,9 @@ def _metrics(rows: Sequence[Row]) -> list[str]:
     return found
 
 
-def _fmt(value: float | None, spread: float | None, wide: bool) -> str:
+def format_cell(value: float | None, spread: float | None, wide: bool) -> str:
+    """A table cell: ``-`` for None, else the value with one decimal (``wide``, percent) or three,
+    and ``± spread`` when given."""
     if value is None:
         return "-"
     digits = 1 if wide else 3

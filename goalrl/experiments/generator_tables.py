@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.io import atomic_write_text
-from goalrl.core.results import _fmt, provenance_line, run_line  # _fmt: the tables cell format
+from goalrl.core.results import format_cell, provenance_line, run_line
 from goalrl.core.tables import markdown_table
 
 DROPPER_DIR = Path("results")
@@ -93,10 +93,10 @@ def _section(spec: Table, drop: dict[str, Any], col: dict[str, Any]) -> list[str
     body = []
     for label in labels:
         d, c = rows_d[label], rows_c[label]
-        line = [label, _fmt(d["paper"].get(spec.paper_key), None, wide), _cell(d, spec.metric, wide),
+        line = [label, format_cell(d["paper"].get(spec.paper_key), None, wide), _cell(d, spec.metric, wide),
                 _cell(c, spec.metric, wide)]
         if ceilings:
-            line += [_fmt(d["ours"].get(CEILING), None, True), _fmt(c["ours"].get(CEILING), None, True)]
+            line += [format_cell(d["ours"].get(CEILING), None, True), format_cell(c["ours"].get(CEILING), None, True)]
         body.append(line)
     metric = spec.metric + (f"; the paper's: {spec.paper_metric}" if spec.paper_metric else "")
     return [f"## {drop['title']}", "", f"Metric: {metric}.", "", markdown_table(header, body), "",
@@ -125,7 +125,7 @@ def _rows(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 
 def _cell(row: dict[str, Any], metric: str, wide: bool) -> str:
-    return _fmt(row["ours"].get(metric), row.get("spread", {}).get(metric), wide)
+    return format_cell(row["ours"].get(metric), row.get("spread", {}).get(metric), wide)
 
 
 def _data(data: dict[str, Any]) -> str:

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from goalrl.backends._engine import pybullet as p
+from goalrl.backends.engine import pybullet as p
 
 Numbers = Sequence[float] | np.ndarray
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from goalrl.backends._monitor import default_tau
+from goalrl.backends import default_tau
 from goalrl.robot.primitives import StepLog, carry_block, check_by_physics, log_step
 from goalrl.robot.sim import BaxterSim
 from goalrl.scene import Block, Scene

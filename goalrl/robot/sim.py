@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from goalrl.backends._engine import pybullet as p
 from goalrl.backends.base import DEFAULT_HZ
+from goalrl.backends.engine import pybullet as p
 from goalrl.backends.pybullet3d import LATERAL_FRICTION, add_block, configure, read_poses
 from goalrl.robot.ik import ArmIK
 from goalrl.scene import Block

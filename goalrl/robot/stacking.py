@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from goalrl.backends._monitor import default_tau
+from goalrl.backends import default_tau
 from goalrl.envs.blocks import (
     BLOCK_COLS,
     BLOCK_DEPTH_CELLS,

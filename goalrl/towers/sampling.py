@@ -60,6 +60,10 @@ GENERATORS: Registry[Callable[[str, np.random.Generator], Scene]] = Registry("ge
     "column": "goalrl.towers.sampling:sample_column",
     "dropper": "goalrl.towers.dropper:sample_dropper",
 })
+# The placement groups' one sampler (goalrl.towers.placement_groups), looked up by name so that
+# this module, which placement_groups builds on, never imports it.
+PLACEMENT_SAMPLER: Registry[Callable[[str, np.random.Generator], Scene]] = Registry(
+    "placement sampler", {"placement": "goalrl.towers.placement_groups:sample_placement"})
 
 
 @dataclass(frozen=True)
@@ -102,9 +106,7 @@ def sample_tower(group: str, rng: np.random.Generator, generator: str = DEFAULT_
     GENERATORS.check(generator)
     parse_group(group)
     if group in PLACEMENT_GROUPS:
-        from goalrl.towers.placement_groups import sample_placement
-
-        return sample_placement(group, rng)
+        return PLACEMENT_SAMPLER.get("placement")(group, rng)
     return GENERATORS.get(generator)(group, rng)
 
 

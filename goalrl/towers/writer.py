@@ -30,7 +30,7 @@ import numpy as np
 from goalrl import __version__
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.parallel import EXECUTORS
-from goalrl.towers import layout
+from goalrl.towers import layout, provenance
 from goalrl.towers.executors import Job, run_jobs
 from goalrl.towers.jobs import GenerateConfig, SceneOutput, designated_label, scene_id
 
@@ -95,7 +95,7 @@ def generate(
     workers = _check_run(config, workers, executor)
     root = Path(out)
     with folder_lock(root):
-        layout.prepare_folder(root, config)
+        provenance.prepare_folder(root, config)
         jobs = plan(config)
         todo = [job for job in jobs if not _finished(root, scene_id(job[0], job[1]))]
         todo.sort(key=lambda job: job[1])  # index-major: every group grows evenly (stable sort)
@@ -232,7 +232,7 @@ def _finalize(root: Path, config: GenerateConfig, jobs: list[Job]) -> dict[str, 
     """Rebuild images/metadata.jsonl from the records (file order) and write summary.json."""
     rows = [layout.read_record(root, scene_id(g, i)) for g, i, _ in jobs]
     layout.write_index(root, rows)
-    summary = layout.summarize(config, rows, __version__)
+    summary = provenance.summarize(config, rows, __version__)
     atomic_write_text(root / layout.SUMMARY_NAME, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 

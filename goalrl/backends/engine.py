@@ -5,7 +5,7 @@ process that imports it: a pool of N workers printed it N + 1 times. Python-leve
 (``contextlib.redirect_stdout``) cannot catch C writes, so the import runs with file descriptors
 1 and 2 pointed at a temporary file (C stdio flushed before they are restored); the banner is kept
 in ``BANNER`` (engine provenance) and never printed. Every module that needs pybullet imports it
-from here (``from goalrl.backends._engine import pybullet as p``).
+from here (``from goalrl.backends.engine import pybullet as p``).
 """
 
 from __future__ import annotations
