@@ -67,7 +67,7 @@ class GDQNLoss(DQNLoss):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         """The loss of a replay batch: ``DQNLoss.forward``'s arithmetic, op for op, on the plain
-        Q network (bit-identical loss, gradients and ``td_error``; ``tests/test_gdqn.py`` pins it),
+        Q network (bit-identical loss, gradients and ``td_error``; ``tests/test_agents_loss.py`` pins it),
         without the TensorDict plumbing around each of its calls, which costs 10 times the
         arithmetic of the paper's 2 x 64 MLP. Batches with loss masks or priority weights, and Q
         actors that are not a plain ``make_qvalue_actor`` one, go through ``DQNLoss.forward``."""
