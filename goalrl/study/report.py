@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from goalrl.core import paper
 from goalrl.core.figures import png_bytes, pyplot
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.provenance import provenance
@@ -24,14 +25,8 @@ from goalrl.study.store import Rating, RatingStore
 
 NAME = "human_vs_model"
 TITLE = "Human subjects vs image-based model: accuracy (%) per scene group, as human/model"
-ROWS = ("4B", "6B", "10B", "14B")
-COLUMNS = ("Uni-2D", "Uni-3D", "NonUni-2D", "NonUni-3D")
-_PAPER_CELLS = {
-    "4B": ((79.1, 91.7), (93.8, 100.0), (72.9, 93.8), (92.7, 100.0)),
-    "6B": ((78.1, 91.7), (83.3, 93.8), (71.9, 87.5), (89.6, 93.8)),
-    "10B": ((67.7, 87.5), (72.9, 72.9), (66.7, 72.9), (71.9, 68.8)),
-    "14B": ((71.9, 79.2), (68.8, 66.7), (71.9, 81.3), (59.3, 60.4)),
-}
+ROWS = paper.HUMAN_ROWS
+COLUMNS = paper.HUMAN_COLUMNS
 
 
 def group_name(row: str, column: str) -> str:
@@ -41,7 +36,7 @@ def group_name(row: str, column: str) -> str:
 
 
 PAPER: dict[str, tuple[float, float]] = {
-    group_name(r, c): cell for r in ROWS for c, cell in zip(COLUMNS, _PAPER_CELLS[r], strict=True)
+    group_name(r, c): cell for r in ROWS for c, cell in zip(COLUMNS, paper.HUMAN_VS_MODEL[r], strict=True)
 }
 
 
@@ -83,9 +78,9 @@ def _score(group: str, rows: list[Rating], catalog: Catalog,
     if p_stable is not None:
         hits = [(p_stable[r.image_id] >= 0.5) == s for r, s in zip(rows, labels, strict=True)]
         model = 100.0 * sum(hits) / len(hits)
-    paper = PAPER.get(group, (None, None))
+    cited = PAPER.get(group, (None, None))
     return GroupResult(group, len(rows), len({r.image_id for r in rows}),
-                       len({r.subject for r in rows}), 100.0 * human, model, *paper)
+                       len({r.subject for r in rows}), 100.0 * human, model, *cited)
 
 
 def _table_order(group: str) -> tuple[int, str]:
