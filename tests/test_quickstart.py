@@ -13,7 +13,7 @@ from PIL import Image
 from goalrl.cli import main
 from goalrl.core.recording import RL_APP, summarize_recording
 from goalrl.core.tables import records_table
-from goalrl.experiments.quickstart_report import Report, to_html
+from goalrl.experiments.quickstart.report import Report, to_html
 
 STAGES = ("Physics", "Tower data", "Visual stability prediction", "Target stacking")
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.tables import records_table
-from goalrl.experiments.quickstart_report import Report
+from goalrl.experiments.quickstart.report import Report
 from goalrl.scene import Block, Scene
 
 
@@ -134,7 +134,7 @@ def stage_rl(report: Report, out: Path, scale: QuickstartScale, seed: int,
              progress: bool) -> dict[str, Any]:
     from goalrl.agents.config import TrainConfig
     from goalrl.agents.trainer import train
-    from goalrl.experiments.quickstart_figures import episode_strip
+    from goalrl.experiments.quickstart.figures import episode_strip
 
     run = out / "rl-run"
     # GDQN + overlap-ratio shaping: the best 2-block variant of recipes/target_stacking.py
