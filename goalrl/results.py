@@ -2,7 +2,7 @@
 
     python -m goalrl.results                      # rewrite the README's results section
     python -m goalrl.results --render-md          # rewrite results/*.md from their JSON
-    python -m goalrl.results --check [--no-replay] [--budget S] [--replay-all]
+    python -m goalrl.results --check [--no-replay] [--budget S] [--replay-all] [--only NAME ...]
     python -m goalrl.results --record-fingerprint results/NAME.json [...]
 
 ``--check`` verifies each results file by its code hash or, where the code changed, by replaying
@@ -43,6 +43,9 @@ def parser() -> argparse.ArgumentParser:
                         "replay verified today's code before")
     p.add_argument("--replay-all", action="store_true",
                    help="with --check: replay every file with a fingerprint, changed or not")
+    p.add_argument("--only", nargs="+", metavar="NAME",
+                   help="with --check: only these results files of --results (e.g. "
+                        "stability_cam.json)")
     p.add_argument("--budget", type=float, default=BUDGET_S, metavar="S",
                    help="wall-clock seconds one file's replay may take")
     return p
@@ -54,10 +57,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not args.budget > 0:
         p.error(f"--budget must be > 0 (got {args.budget:g})")
-    if (args.no_replay or args.replay_all) and not args.check:
-        p.error("--no-replay and --replay-all go with --check")
+    if (args.no_replay or args.replay_all or args.only) and not args.check:
+        p.error("--no-replay, --replay-all and --only go with --check")
     if args.check:
-        options = CheckOptions(replay=not args.no_replay, budget_s=args.budget, force=args.replay_all)
+        only = None if args.only is None else frozenset(Path(n).name for n in args.only)
+        options = CheckOptions(replay=not args.no_replay, budget_s=args.budget,
+                               force=args.replay_all, only=only)
         check = check_results(args.root / args.results, args.root, options)
         print("\n".join([*check.lines, check.summary()]))
         return 1 if check.failures else 0

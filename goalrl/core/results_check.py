@@ -54,11 +54,13 @@ class Check:
 @dataclass(frozen=True)
 class CheckOptions:
     """How ``check_results`` verifies: replay changed files (``replay``) within ``budget_s`` each;
-    ``force`` replays every file with a fingerprint, changed or not."""
+    ``force`` replays every file with a fingerprint, changed or not; ``only`` limits the check to
+    the files of these names."""
 
     replay: bool = True
     budget_s: float = BUDGET_S
     force: bool = False
+    only: frozenset[str] | None = None  # file names (``x.json``) to check; None: every file
 
 
 def legacy_names(results_dir: Path) -> list[str]:
@@ -76,8 +78,9 @@ def check_results(results_dir: Path | str = RESULTS_DIR, root: Path | str = ".",
     folder, out, opts = Path(results_dir), Check(), options or CheckOptions()
     allowed = legacy_names(folder)
     for path in sorted(folder.glob("*.json")):
-        _check_file(path, Path(root), path.name in allowed, out, opts)
-    for name in allowed:
+        if opts.only is None or path.name in opts.only:
+            _check_file(path, Path(root), path.name in allowed, out, opts)
+    for name in allowed if opts.only is None else ():
         if not (folder / name).is_file():
             out.fail(f"{folder / LEGACY_FILE} lists {name}, but there is no {folder / name}")
     return out
