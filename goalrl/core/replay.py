@@ -53,6 +53,7 @@ class Replayed:
 def replay(recipe: str, args: list[str], name: str, root: Path, budget_s: float = BUDGET_S) -> Replayed:
     """Run ``recipe`` (a path relative to ``root``) with ``args`` and ``--fingerprint``; the outputs
     of the results file ``name`` it writes. ReplayError past ``budget_s`` or on failure."""
+    root = Path(root).resolve()  # the replay runs in a temporary folder
     with tempfile.TemporaryDirectory(prefix="goalrl-replay-") as tmp:
         folder = Path(tmp)
         cmd = [sys.executable, str(root / recipe), *args, FLAG, "--runs", str(folder / "runs"),
