@@ -123,3 +123,14 @@ def test_a_fingerprint_is_recorded_once(clone: Path, capsys) -> None:
     capsys.readouterr()
     assert main(["--record-fingerprint", str(RESULTS), "--root", str(clone)]) == 1
     assert "has a fingerprint already" in capsys.readouterr().out
+
+
+def test_the_check_replays_from_the_default_root(clone: Path, tmp_path: Path, capsys,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run from the checkout with no --root (how make and CI call it): the replay still finds
+    the recipe, though it runs in a temporary folder of its own."""
+    root = _copy(clone, tmp_path)
+    monkeypatch.chdir(root)
+    capsys.readouterr()
+    assert main(["--check", "--replay-all"]) == 0, capsys.readouterr().out
+    assert "1 verified (1 by replay)" in capsys.readouterr().out

@@ -56,6 +56,11 @@ class RecipeArgs:
         own = {k: v for k, v in changes.items() if k not in KIT_FIELDS}
         return dataclasses.replace(self, **kit, options={**self.options, **own})
 
+    def marks(self) -> dict[str, Any]:
+        """What a results file's config says about the run's kind: ``{"fingerprint": True}``
+        for a ``--fingerprint`` replay, else nothing."""
+        return {"fingerprint": True} if self.fingerprint else {}
+
     @property
     def progress(self) -> bool:
         """Progress bars: on unless ``--no-progress``."""
