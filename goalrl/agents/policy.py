@@ -2,7 +2,9 @@
 
 A run folder holds ``policy_best.pt`` (the best test epoch, as the paper reports) and
 ``policy_final.pt`` (the last epoch). Each is a dict: ``config`` (TrainConfig as a dict),
-``grid_shape``, ``n_actions``, ``state_dict`` (of the ``QValueActor``) and ``epoch``.
+``grid_shape``, ``n_actions``, ``state_dict`` (of the ``QValueActor``) and ``epoch``: tensors and
+plain values only, read back with ``weights_only=True`` (``goalrl.core.checkpoints``), so a planted
+pickle is refused (``CheckpointError``, one line naming the file) and nothing in it runs.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from torchrl.modules import QValueActor
 
 from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.registry import AGENTS
+from goalrl.core.checkpoints import CheckpointError, load_checkpoint, plain, require
 
 CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
 
@@ -26,7 +29,7 @@ def save_checkpoint(
 ) -> None:
     """Write a checkpoint atomically (temporary name, then rename)."""
     payload = {
-        "config": config,
+        "config": plain(config, "config"),
         "grid_shape": list(grid_shape),
         "n_actions": n_actions,
         "state_dict": actor.state_dict(),
@@ -44,19 +47,37 @@ def load_policy(run_dir: str | Path, which: str = "best") -> QValueActor:
     also writes ``action_value`` ``[*B, A]`` and ``chosen_action_value`` ``[*B, 1]``.
     ``which``: ``"best"`` (best test epoch) or ``"final"``.
     """
+    path, payload = read_checkpoint(run_dir, which)
+    cfg = payload["config"]
+    try:
+        actor = make_qvalue_actor(
+            tuple(payload["grid_shape"]),
+            int(payload["n_actions"]),
+            use_goal=AGENTS.get(cfg["agent"]).use_goal,
+            arch=cfg["arch"],
+            hidden=int(cfg["hidden"]),
+        )
+        actor.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(path, f"its config or state_dict does not make a Q network: "
+                                    f"{type(exc).__name__}") from None
+    return actor.eval()
+
+
+def read_checkpoint(run_dir: str | Path, which: str = "best") -> tuple[Path, dict[str, Any]]:
+    """(path, payload) of a run's ``which`` checkpoint, its keys and their types checked.
+
+    ValueError for an unknown ``which``, FileNotFoundError for a missing file, CheckpointError
+    for a file that is not a checkpoint of ``rl train`` (nothing in it runs).
+    """
     if which not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {which!r}; choose best or final")
     path = Path(run_dir) / CHECKPOINTS[which]
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    payload = torch.load(path, map_location="cpu", weights_only=False)
-    cfg = payload["config"]
-    actor = make_qvalue_actor(
-        tuple(payload["grid_shape"]),
-        int(payload["n_actions"]),
-        use_goal=AGENTS.get(cfg["agent"]).use_goal,
-        arch=cfg["arch"],
-        hidden=int(cfg["hidden"]),
-    )
-    actor.load_state_dict(payload["state_dict"])
-    return actor.eval()
+    payload = load_checkpoint(path, ("config", "grid_shape", "n_actions", "state_dict"))
+    require(path, payload["config"], "config", dict)
+    require(path, payload["grid_shape"], "grid_shape", (list, tuple))
+    require(path, payload["n_actions"], "n_actions", int)
+    require(path, payload["state_dict"], "state_dict", dict)
+    return path, payload

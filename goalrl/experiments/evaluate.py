@@ -43,13 +43,15 @@ class Evaluation:
 
 def checkpoint_config(run: str | Path, which: str = "best") -> Any:
     """The ``TrainConfig`` stored in ``run``'s ``which`` checkpoint (``load_policy`` checks both)."""
-    import torch
-
     from goalrl.agents.config import from_dict
-    from goalrl.agents.policy import CHECKPOINTS
+    from goalrl.agents.policy import read_checkpoint
+    from goalrl.core.checkpoints import CheckpointError
 
-    path = Path(run) / CHECKPOINTS[which]
-    return from_dict(torch.load(path, map_location="cpu", weights_only=False)["config"])
+    path, payload = read_checkpoint(run, which)  # read as data: a planted pickle is refused
+    try:
+        return from_dict(payload["config"])
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(path, f"its config is not a TrainConfig: {exc}") from None
 
 
 def eval_config(cfg: Any, split: str | None) -> Any:

@@ -32,12 +32,12 @@ def greedy_episode(run_dir: Path, seed: int) -> tuple[list[np.ndarray], np.ndarr
     """
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from goalrl.agents.config import from_dict
     from goalrl.agents.policy import load_policy
     from goalrl.envs.registry import make_env_from_config
+    from goalrl.experiments.evaluate import checkpoint_config
 
     actor = load_policy(run_dir, "best")
-    cfg = from_dict(torch.load(run_dir / "policy_best.pt", weights_only=False)["config"])
+    cfg = checkpoint_config(run_dir, "best")
     env = make_env_from_config(cfg, batch_size=[1], seed=seed)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         roll = env.rollout(env.max_steps, actor, break_when_any_done=True)

@@ -19,6 +19,7 @@ import torch
 from torch import Tensor
 
 from goalrl import __version__
+from goalrl.core.checkpoints import CheckpointError, load_checkpoint, require
 from goalrl.core.io import atomic_write_text
 from goalrl.towers.layout import load_image
 from goalrl.vision.data import TensorSplit, load_split
@@ -49,14 +50,27 @@ class LoadedModel:
 
 
 def load_model(run_dir: Path | str) -> LoadedModel:
-    """Load ``RUN/model.pt`` (CPU, eval mode). FileNotFoundError if the run has no checkpoint."""
+    """Load ``RUN/model.pt`` (CPU, eval mode). FileNotFoundError if the run has no checkpoint.
+
+    The file is read as data (``weights_only=True``, ``goalrl.core.checkpoints``): a planted
+    pickle, a truncated or garbage file is a ``CheckpointError`` naming it, and nothing runs.
+    """
     path = Path(run_dir) / CHECKPOINT_NAME
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    config = ckpt["config"]
-    model = make_model(config["model"], in_channels=1 if config["masks"] else 3)
-    model.load_state_dict(ckpt["state_dict"])
+    ckpt = load_checkpoint(path, ("config", "state_dict"))
+    config = require(path, ckpt["config"], "config", dict)
+    require(path, ckpt["state_dict"], "state_dict", dict)
+    for key, kind in (("model", str), ("masks", bool), ("image_size", int)):
+        if key not in config:
+            raise CheckpointError(path, f"no {key!r} in its config")
+        require(path, config[key], f"config[{key!r}]", kind)
+    try:
+        model = make_model(config["model"], in_channels=1 if config["masks"] else 3)
+        model.load_state_dict(ckpt["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(path, f"its config or state_dict does not make a "
+                                    f"{config['model']!r} model: {type(exc).__name__}") from None
     model.eval()
     return LoadedModel(model=model, config=config, checkpoint=ckpt)
 

@@ -25,6 +25,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from goalrl import __version__
+from goalrl.core.checkpoints import plain
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import CurveStyle, Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
@@ -152,13 +153,15 @@ def save_run(
     ran: run reuse checks it) and learning_curve.png into ``run`` atomically."""
     ckpt = {
         "state_dict": model.state_dict(),
-        "config": asdict(cfg),
-        "seed": cfg.seed,
-        "goalrl_version": __version__,
-        "n_parameters": count_parameters(model),
-        "n_train": n_train,
-        "history": history,
-        "class_names": ["unstable", "stable"],
+        **plain({  # tensors and plain values only: model.pt is read back with weights_only=True
+            "config": asdict(cfg),
+            "seed": cfg.seed,
+            "goalrl_version": __version__,
+            "n_parameters": count_parameters(model),
+            "n_train": n_train,
+            "history": history,
+            "class_names": ["unstable", "stable"],
+        }),
     }
     buf = io.BytesIO()
     torch.save(ckpt, buf)
