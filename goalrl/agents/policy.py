@@ -9,6 +9,8 @@ pickle is refused (``CheckpointError``, one line naming the file) and nothing in
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 from pathlib import Path
 from typing import Any
@@ -19,6 +21,7 @@ from torchrl.modules import QValueActor
 from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.registry import AGENTS
 from goalrl.core.checkpoints import CheckpointError, load_checkpoint, plain, require
+from goalrl.core.io import naming
 
 CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
 
@@ -36,8 +39,29 @@ def save_checkpoint(
         "epoch": epoch,
     }
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    try:
+        torch.save(payload, tmp)  # a path, not a buffer: the archive inside is named after it
+        os.replace(tmp, path)
+    except (OSError, RuntimeError) as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            if naming(exc, path, str(tmp)) is exc:
+                raise
+            raise naming(exc, path, str(tmp)) from exc
+        raise _write_failure(path, exc) from exc
+
+
+def _write_failure(path: Path, exc: RuntimeError) -> OSError:
+    """torch.save reports a failed write as a RuntimeError; an OSError naming ``path`` instead
+    (ENOSPC when the disk is full)."""
+    try:
+        full = os.statvfs(path.parent).f_bavail == 0
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    return OSError(errno.EIO, f"writing the checkpoint failed ({str(exc).splitlines()[0]})", str(path))
 
 
 def load_policy(run_dir: str | Path, which: str = "best") -> QValueActor:

@@ -119,9 +119,12 @@ def eval_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl eval``: SR and the outcome counts of the first episode per env."""
     import json
 
+    from goalrl.core.io import atomic_write_text
     from goalrl.core.threads import set_threads
     from goalrl.experiments.evaluate import evaluate_checkpoint
 
+    if args.json:
+        _check_json_path(args.json)  # before the episodes: a bad path is refused in a second
     set_threads()
     ev = evaluate_checkpoint(args.run, which=args.checkpoint, episodes=args.episodes, seed=args.seed,
                              split=args.split, guard=args.loop_guard)
@@ -134,8 +137,18 @@ def eval_command(args: argparse.Namespace) -> int:
         payload = {"run": args.run, "checkpoint": args.checkpoint, "episodes": args.episodes,
                    "seed": args.seed, "split": args.split, "loop_guard": args.loop_guard,
                    "success_rate": ev.success_rate, "counts": counts}
-        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+        atomic_write_text(Path(args.json), json.dumps(payload, indent=2) + "\n")
     return 0
+
+
+def _check_json_path(path: str) -> None:
+    """ValueError naming ``--json`` for a folder or a file in a missing folder."""
+    file = Path(path)
+    parent = file.parent if str(file.parent) else Path(".")
+    if file.is_dir():
+        raise ValueError(f"--json {path} is a folder; give a FILE.json")
+    if not parent.is_dir():
+        raise ValueError(f"--json {path}: folder {parent} does not exist")
 
 
 def _print_results(res: dict[str, Any], out: str, reused: bool = False) -> None:

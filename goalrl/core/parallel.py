@@ -14,10 +14,22 @@ EXECUTORS = ("local", "ray")
 PARENT_POLL_S = 0.5  # s: how often pool workers check that the driver is still alive
 
 
+class WorkerError(RuntimeError):
+    """A job a worker could not do (e.g. no tower found in its attempts): one line in the CLI,
+    not a traceback. A RuntimeError, as such failures were before."""
+
+
 def exit_with_parent(parent: int) -> None:
-    """Pool initializer: end this worker when ``parent`` dies (kill -9 leaves no orphans)."""
+    """Pool initializer: end this worker when ``parent`` dies (kill -9 leaves no orphans).
+
+    The worker ignores SIGINT: Ctrl-C reaches the whole process group, and the driver alone
+    answers it (one line, exit 130) while the pool shuts down, instead of a traceback per worker.
+    """
+    import signal
     import threading
     import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while os.getppid() == parent:

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from goalrl.backends.base import Backend, StabilityResult
+from goalrl.core.parallel import WorkerError
 from goalrl.core.registry import Registry
 from goalrl.scene import Scene
 from goalrl.towers import sampling as towers
@@ -124,7 +125,8 @@ def sample_labelled(
 ) -> tuple[Scene, StabilityResult, int, int]:
     """Sample towers from the scene's own generator until one has the designated label.
 
-    Returns (scene, result, attempts, stable attempts); RuntimeError after ``max_attempts``.
+    Returns (scene, result, attempts, stable attempts); WorkerError (a RuntimeError) after
+    ``max_attempts``.
     ``clock`` (if given) accumulates seconds under "sample" and "simulate". With ``config.settle``
     a tower that may be kept unstable is simulated on past tau until it is at rest again (stop
     reason "settled"), so its result already holds the final poses of the after frame.
@@ -149,7 +151,7 @@ def sample_labelled(
             if want is None or result.stable == want:
                 return scene, result, attempt, stable_seen
     label = "stable" if want else "unstable"
-    raise RuntimeError(
+    raise WorkerError(  # a RuntimeError: one line in the CLI
         f"no {label} tower for {scene_id(group, index)} in {config.max_attempts} attempts"
     )
 
