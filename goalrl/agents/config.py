@@ -42,7 +42,7 @@ class TrainConfig:
     env: str = "navigation"
     """task (goalrl.envs.registry.ENVS)"""
     size: int = 5
-    """gridworld side (navigation)"""
+    """gridworld side (navigation; at most 64: a 64 x 64 grid's replay memory is ~1 GB)"""
     blocks: int = 2
     """number of blocks (stacking)"""
     agent: str = "gdqn"
@@ -62,7 +62,8 @@ class TrainConfig:
     """target pool version (stacking, goalrl.envs.targets.POOLS): v1 (goal-free ceiling 0.25 / 0.20
     / 0.17 for 2 / 3 / 4 blocks) or v0 (the first pools)"""
     steps: int | None = None
-    """total training steps, rescaling the schedule (None: epochs * the paper's epoch size)"""
+    """total training steps, rescaling the schedule (None: epochs * the paper's epoch size); the
+    replay memory they imply (6 bytes per grid cell per transition) must fit in 16 GiB"""
     epochs: int = 100
     """training epochs, each followed by a greedy test epoch"""
     epoch_steps: int | None = None
@@ -70,7 +71,7 @@ class TrainConfig:
     test_steps: int | None = None
     """env steps per test epoch, T (None: the paper's)"""
     buffer_size: int | None = None
-    """replay memory in transitions (None: the paper's, scaled by steps)"""
+    """replay memory in transitions (None: the paper's, scaled by steps); at most 16 GiB of them"""
     anneal_epochs: int = 20
     """epochs over which epsilon goes from eps_start to eps_end"""
     eps_start: float = 1.0
@@ -143,6 +144,7 @@ class TrainConfig:
         _check_ranges(self)
         if self.steps is not None and self.steps < self.epochs:
             raise ValueError(f"--steps must be >= epochs ({self.epochs}), got {self.steps}")
+        _check_replay_memory(self)
         if self.frames_per_batch % self.n_envs:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of n_envs ({self.n_envs})"
@@ -151,6 +153,10 @@ class TrainConfig:
     def resolved(self) -> TrainConfig:
         """A copy with the schedule (E, T, memory, learning_starts) filled in."""
         self.validate()
+        return self._filled()
+
+    def _filled(self) -> TrainConfig:
+        """``resolved()`` of a config whose ranges were checked (``validate`` uses it)."""
         spec = ENVS.get(self.env)
         paper_e, paper_t, paper_mem = paper_schedule(self)
         paper_steps = paper_e * self.epochs
@@ -212,6 +218,10 @@ def upgrade_legacy(data: dict[str, Any]) -> dict[str, Any]:
 _AT_LEAST = {"size": 2, "epochs": 1, "n_envs": 1, "frames_per_batch": 1, "batch_size": 1,
              "hidden": 1, "target_period": 1, "anneal_epochs": 0, "epoch_steps": 1, "test_steps": 1,
              "buffer_size": 1, "updates_per_batch": 1, "learning_starts": 0, "max_episode_steps": 1}
+_AT_MOST = {"size": 64}  # a 64 x 64 grid: the paper's 30 000-transition replay memory is ~0.7 GB
+REPLAY_BYTES_PER_CELL = 6  # uint8 grids per transition: observation, desired and achieved goal, x2 (next)
+REPLAY_BYTES_EXTRA = 320  # action, reward, flags, ... (measured: 60 navigation, 280 stacking)
+MAX_REPLAY_BYTES = 16 << 30  # the replay memory is allocated whole on the first batch
 _UNIT = {"her_ratio": (0.0, 1.0), "eps_start": (0.0, 1.0), "eps_end": (0.0, 1.0),
          "gamma": (0.0, 1.0), "tau": (0.0, 1.0)}  # fractions: in [low, high]
 
@@ -228,6 +238,9 @@ def _check_ranges(cfg: TrainConfig) -> None:
             continue
         if value is not None and value < least:
             raise ValueError(f"{flag(name)} must be >= {least}, got {value}")
+    for name, most in _AT_MOST.items():
+        if name in options and getattr(cfg, name) > most:
+            raise ValueError(f"{flag(name)} must be <= {most}, got {getattr(cfg, name)}")
     for name, (low, high) in _UNIT.items():
         if not low <= getattr(cfg, name) <= high:
             raise ValueError(f"{flag(name)} must be in [{low}, {high}], got {getattr(cfg, name)}")
@@ -241,6 +254,32 @@ def _check_ranges(cfg: TrainConfig) -> None:
             raise ValueError(f"--blocks must be one of {sizes} (the target pools), got {cfg.blocks}")
     if cfg.record is not None:
         check_record_path(cfg.record)
+
+
+def replay_bytes(cfg: TrainConfig) -> int:
+    """About how many bytes the replay memory of ``cfg`` takes (its grids are uint8)."""
+    from goalrl.envs.targets import DEFAULT_GRID_SIZE
+
+    h, w = (cfg.size, cfg.size) if "size" in ENVS.get(cfg.env).options else DEFAULT_GRID_SIZE
+    per = REPLAY_BYTES_PER_CELL * h * w + REPLAY_BYTES_EXTRA
+    return int(cfg._filled().buffer_size or 0) * per
+
+
+def _check_replay_memory(cfg: TrainConfig) -> None:
+    """ValueError before anything is made when the replay memory would not fit ``MAX_REPLAY_BYTES``
+    (``--steps`` scales it; ``--buffer-size`` sets it)."""
+    need = replay_bytes(cfg)
+    if need <= MAX_REPLAY_BYTES:
+        return
+    size = int(cfg._filled().buffer_size or 0)
+    most = size * MAX_REPLAY_BYTES // need
+    if cfg.buffer_size is not None:
+        cause, fix = f"--buffer-size {cfg.buffer_size}", "lower --buffer-size"
+    else:
+        cause = f"--steps {cfg.steps} implies a replay memory of {size} transitions, which"
+        fix = "lower --steps or set --buffer-size"
+    raise ValueError(f"{cause} would take {need / (1 << 30):.3g} GiB; at most {most} transitions "
+                     f"({MAX_REPLAY_BYTES >> 30} GiB) fit: {fix}")
 
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:

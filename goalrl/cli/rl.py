@@ -98,14 +98,20 @@ def train_command(args: argparse.Namespace) -> int:
 
 
 def _add_eval(rl_sub: Any) -> None:
-    from goalrl.experiments.evaluate import DEFAULT_SEED, SPLITS  # torch-free at import
+    from goalrl.experiments.evaluate import (  # torch-free at import
+        DEFAULT_SEED,
+        MAX_EPISODES,
+        SPLITS,
+    )
 
     p = rl_sub.add_parser("eval", help="roll a finished run's checkpoint greedily on fresh episodes "
                           "of its stacking env")
     p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
     p.add_argument("--checkpoint", choices=("best", "final"), default="best",
                    help="best test epoch (the paper's) or the last epoch")
-    p.add_argument("--episodes", type=int, default=300, help="envs, one episode each")
+    p.add_argument("--episodes", type=int, default=300,
+                   help=f"envs, one episode each, rolled as one batch (at most {MAX_EPISODES}: "
+                        "about 4 KB each)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the episodes (the unseen recipes')")
     p.add_argument("--split", choices=SPLITS, default=None,
                    help="stacking-unseen: its train or held-out structures (default: the run's)")
@@ -121,8 +127,11 @@ def eval_command(args: argparse.Namespace) -> int:
 
     from goalrl.core.io import atomic_write_text
     from goalrl.core.threads import set_threads
-    from goalrl.experiments.evaluate import evaluate_checkpoint
+    from goalrl.experiments.evaluate import MAX_EPISODES, evaluate_checkpoint
 
+    if args.episodes > MAX_EPISODES:  # before the checkpoint is read
+        raise ValueError(f"--episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
+                         f"batch), got {args.episodes}")
     if args.json:
         _check_json_path(args.json)  # before the episodes: a bad path is refused in a second
     set_threads()

@@ -53,11 +53,16 @@ def _register_eval(sub: Any) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     """``vision train``: config and ``--out`` checked first (``goalrl.cli.run_folder``)."""
+    from goalrl.towers.layout import index_path
+    from goalrl.vision.data import check_split_memory
     from goalrl.vision.predict import evaluate_run
     from goalrl.vision.train import TrainConfig, fit
 
     cfg = config_from_args(TrainConfig, args, progress=not args.no_progress)
     cfg.validate()
+    if index_path(Path(cfg.data)).is_file():  # before --out is touched (or, --overwrite, deleted);
+        check_split_memory(cfg.data, cfg.train_groups, cfg.test_groups,  # without a dataset,
+                           cfg.image_size, cfg.masks, cfg.train_per_group)  # --out is checked first
     if prepare_run_folder(cfg.out, args, RUN_MARKERS) == RESUME:
         if cfg.finished_in(cfg.out):
             _print_report(evaluate_run(cfg.out, cfg.data, cfg.test_groups, progress=cfg.progress))

@@ -23,6 +23,9 @@ from typing import Any
 STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end with an outcome
 SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
 DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
+# The episodes run as one batch of envs (their seeds, so the numbers, depend on it): about 4 KB of
+# env state each (measured on stacking, 2 blocks), so 100 000 stay under 1 GB.
+MAX_EPISODES = 100_000
 
 
 @dataclass
@@ -79,6 +82,9 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
+                         f"batch), got {episodes}")
     policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
     cfg = eval_config(checkpoint_config(run, which), split)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)

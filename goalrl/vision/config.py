@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+MAX_IMAGE_SIZE = 800  # px: goalrl.towers.render.MAX_IMAGE_SIZE, the largest image a dataset holds
 REUSE_IGNORES = ("progress", "device")  # how a run was shown and where it ran, not what it trained
 
 
@@ -35,13 +36,14 @@ class TrainConfig:
     weight_decay: float = 5e-4
     """AdamW decoupled weight decay"""
     image_size: int = 64
-    """images are resized to image_size x image_size pixels"""
+    """images are resized to image_size x image_size pixels (16 to 800, the largest render; the
+    train and test images must fit in 16 GiB as uint8)"""
     masks: bool = False
     """train on the foreground masks (1 channel) instead of RGB"""
     augment: bool = True
     """physics-preserving augmentation (flip, shift, brightness/contrast)"""
     max_shift: int = 2
-    """largest augmentation shift in pixels"""
+    """largest augmentation shift in pixels (>= 0)"""
     seed: int = 0
     """seeds model init, shuffling and augmentation"""
     threads: int = 1
@@ -85,6 +87,11 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.image_size < 16:
             raise ValueError(f"image_size must be >= 16 px, got {self.image_size}")
+        if self.image_size > MAX_IMAGE_SIZE:
+            raise ValueError(f"image_size must be <= {MAX_IMAGE_SIZE} px (the largest render), "
+                             f"got {self.image_size}")
+        if self.max_shift < 0:
+            raise ValueError(f"max_shift must be >= 0, got {self.max_shift}")
         from goalrl.core.devices import check_device
         from goalrl.vision.registry import MODELS
 

@@ -65,17 +65,42 @@ def load_split(
     ``per_group``: keep only the first this many rows (in index order) of each group.
     """
     data_dir = Path(data_dir)
-    rows = select_rows(read_index(data_dir), split, groups)
-    if per_group is not None:
-        rows = _first_per_group(rows, per_group)
-    if not rows:
-        raise ValueError(f"no {split} images in {data_dir} for groups {groups}")
+    rows = split_rows(data_dir, split, groups, per_group)
     channels = 1 if masks else 3
     images = torch.empty((len(rows), channels, image_size, image_size), dtype=torch.uint8)
     for i, row in enumerate(tqdm(rows, desc=f"load {split}", disable=not progress, leave=False)):
         images[i] = torch.from_numpy(load_image(image_path(data_dir, row, masks), image_size, masks))
     labels = torch.tensor([int(bool(r["stable"])) for r in rows], dtype=torch.long)
     return TensorSplit(images, labels, [r["group"] for r in rows], [str(r["id"]) for r in rows], rows)
+
+
+def split_rows(data_dir: Path | str, split: str, groups: Sequence[str] | None,
+               per_group: int | None = None) -> list[dict[str, Any]]:
+    """The index rows ``load_split`` loads; ValueError when there are none."""
+    rows = select_rows(read_index(Path(data_dir)), split, groups)
+    if per_group is not None:
+        rows = _first_per_group(rows, per_group)
+    if not rows:
+        raise ValueError(f"no {split} images in {data_dir} for groups {groups}")
+    return rows
+
+
+MAX_SPLIT_BYTES = 16 << 30  # the train and test splits are held in memory whole, as uint8
+
+
+def check_split_memory(data_dir: Path | str, train_groups: Sequence[str] | None,
+                       test_groups: Sequence[str] | None, image_size: int, masks: bool,
+                       per_group: int | None = None) -> int:
+    """Bytes the train and test splits take at ``image_size``; ValueError (before anything is
+    loaded or written) above ``MAX_SPLIT_BYTES``."""
+    n = (len(split_rows(data_dir, "train", train_groups, per_group))
+         + len(split_rows(data_dir, "test", test_groups)))
+    need = n * (1 if masks else 3) * image_size * image_size
+    if need > MAX_SPLIT_BYTES:
+        raise ValueError(f"--image-size {image_size}: the {n} train and test images would take "
+                         f"{need / (1 << 30):.3g} GiB in memory, more than "
+                         f"{MAX_SPLIT_BYTES / (1 << 30):.3g} GiB; lower --image-size or --train-per-group")
+    return need
 
 
 def _first_per_group(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
