@@ -62,11 +62,11 @@ class GenerateConfig:
     natural_rate: bool = False
     """keep the first tower sampled, whatever its label (default: balanced, even index stable)"""
     seconds: float = SIMULATED_SECONDS
-    """simulated time per stability check, s (the paper: 2)"""
+    """simulated time per stability check, s (the paper: 2; at most 600)"""
     hz: int = SIMULATION_HZ
-    """simulation rate, Hz (the paper: 1000)"""
+    """simulation rate, Hz (the paper: 1000; at most 100000)"""
     max_attempts: int = MAX_ATTEMPTS
-    """towers sampled at most per balanced scene before giving up"""
+    """towers sampled at most per balanced scene before giving up (1 to 1000000)"""
 
     def __post_init__(self) -> None:
         towers.GENERATORS.check(self.generator)

@@ -42,6 +42,7 @@ from goalrl.scene import Scene
 from goalrl.towers import layout, render
 
 VIEW_KEY = "view"  # metadata.json entry of a view dataset
+MAX_WORKERS = 4096  # as goalrl data generate
 CHUNK = 64  # scenes per worker task
 NAME_PATTERN = re.compile(r"e(?P<elevation>\d+(?:\.\d+)?)-(?:full|w(?P<window>\d+(?:\.\d+)?)m)")
 
@@ -104,6 +105,8 @@ def render_view(
     """
     src, dst = Path(src), Path(dst)
     render.check_image_size(image_size)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ValueError(f"--workers must be an integer from 1 to {MAX_WORKERS}, got {workers!r}")
     rows = layout.read_index(src)
     meta = {**layout.read_metadata(src), VIEW_KEY: _view_entry(src, view, image_size)}
     if _finished(dst, meta):

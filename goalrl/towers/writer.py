@@ -36,6 +36,9 @@ from goalrl.towers.jobs import GenerateConfig, SceneOutput, designated_label, sc
 
 SPLIT_STREAM = 2**32 - 1  # third entropy word of the split generator (scene indices stay below)
 MAX_PER_GROUP = 1_000_000
+MAX_SECONDS = 600.0  # simulated seconds per stability check (the paper: 2)
+MAX_HZ = 100_000  # simulation rate (the paper: 1000)
+MAX_ATTEMPTS_LIMIT = 1_000_000  # towers sampled per scene at most (default 500)
 
 __all__ = ["GenerateConfig", "GenerateReport", "generate", "index_finished", "split_of"]
 
@@ -142,6 +145,13 @@ def validate_config(config: GenerateConfig) -> None:
     _check_backend(config)
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {config.seed!r}")
+    seconds = config.seconds
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not (
+        0 < seconds <= MAX_SECONDS
+    ):  # NaN fails the comparison too
+        raise ValueError(f"--seconds must be a number in (0, {MAX_SECONDS}], got {seconds!r}")
+    _check_positive("--hz", config.hz, MAX_HZ)
+    _check_positive("--max-attempts", config.max_attempts, MAX_ATTEMPTS_LIMIT)
 
 
 def _check_run(config: GenerateConfig, workers: int | None, executor: str) -> int:
