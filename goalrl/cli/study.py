@@ -56,6 +56,7 @@ def run_serve(args: argparse.Namespace) -> int:
         raise ValueError(f"--port must be 1-65535, got {args.port}")
     if args.per_group < 1:
         raise ValueError(f"--per-group must be at least 1, got {args.per_group}")
+    check_allow_hosts(args.allow_host)  # before anything is opened or bound
     catalog = Catalog.load(args.data)
     sock = listen(args.host, args.port)  # a taken port fails here, before the database is touched
     try:
@@ -66,13 +67,32 @@ def run_serve(args: argparse.Namespace) -> int:
               f"groups; ratings -> {args.db}")
         print(f"goalrl study: answering Host {', '.join(hosts)}")
         print(f"goalrl study: open http://{url_host(args.host)}:{args.port}/ (Ctrl+C to stop)")
-        uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])
+        # an idle kept-alive connection is closed after KEEP_ALIVE_S, headers are capped at
+        # HEADER_BYTES; a body must end within guard.BODY_TIMEOUT_S (uvicorn has no header timeout)
+        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S,
+                                h11_max_incomplete_event_size=HEADER_BYTES)
+        uvicorn.Server(config).run(sockets=[sock])
     finally:
         sock.close()
     return 0
 
 
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")
+KEEP_ALIVE_S = 5  # uvicorn's default, said here
+HEADER_BYTES = 16 * 1024  # h11's default cap on a request's headers, said here
+
+
+def check_allow_hosts(entries: list[str]) -> None:
+    """ValueError naming the first ``--allow-host`` that is not a host name, IP address or
+    ``host:port`` (``goalrl.study.guard.check_allowed``)."""
+    from goalrl.study.guard import check_allowed
+
+    for entry in entries:
+        try:
+            check_allowed(entry)
+        except ValueError:
+            raise ValueError(f"--allow-host {entry!r} is not a host name, IP address or "
+                             "host:port") from None
 
 
 def listen(host: str, port: int) -> socket.socket:

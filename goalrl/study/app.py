@@ -28,7 +28,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 
 from goalrl.study.catalog import CHOICES, Study, StudyInputError
-from goalrl.study.guard import LOOPBACK_HOSTS, RequestGuard
+from goalrl.study.guard import LOOPBACK_HOSTS, RequestGuard, check_allowed
 
 STATIC_DIR = Path(__file__).with_name("static")
 MAX_BODY_BYTES = 4096
@@ -42,8 +42,11 @@ def create_app(study: Study, *, allowed_hosts: Iterable[str] = LOOPBACK_HOSTS) -
     ``allowed_hosts``: the ``Host`` values it answers (``name`` or ``name:port``, see
     ``goalrl.study.guard``); the CLI passes the bind address and port.
     """
+    hosts = list(allowed_hosts)
+    for host in hosts:  # now: Starlette builds the middleware on the first request (a 500 there)
+        check_allowed(host)
     app = FastAPI(title="goalrl stability rating study", docs_url=None, redoc_url=None)
-    app.add_middleware(RequestGuard, allowed_hosts=list(allowed_hosts), max_body=MAX_BODY_BYTES)
+    app.add_middleware(RequestGuard, allowed_hosts=hosts, max_body=MAX_BODY_BYTES)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     folders = _open_folders(study, app)
 
@@ -119,7 +122,7 @@ def read_no_follow(folder_fd: int, name: str) -> bytes | None:
 def _parse_json(body: bytes) -> object:
     try:
         return json.loads(body)
-    except (json.JSONDecodeError, UnicodeDecodeError):
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):  # RecursionError: [[[[...
         raise StudyInputError("request body must be JSON {subject, image_id, rating}") from None
 
 

@@ -9,13 +9,19 @@ In order, answering ``{"detail": message}`` on the first failure:
    sent, must say ``same-origin`` for a POST and for ``/api/`` (or ``none``: typed by the user).
 3. A POST body must be ``Content-Type: application/json`` (415).
 4. A body is read in chunks and refused at ``max_body`` + 1 bytes (413), chunked or not, before
-   the rest arrives; a ``Content-Length`` over the limit is refused before any byte is read.
+   the rest arrives; a ``Content-Length`` over the limit is refused before any byte is read; a
+   body that has not ended ``body_timeout`` seconds after the headers is refused (408).
 
-``allowed_hosts`` entries are ``name`` (any port) or ``name:port``; IPv6 as ``[::1]:8000``.
+``allowed_hosts`` entries are ``name`` (any port) or ``name:port``; IPv6 as ``[::1]:8000``. A name
+is a DNS name (letters, digits, ``-``, dots) or an IP address; anything else is a ValueError when
+the middleware is made (``check_allowed``), not a 500 on every request.
 """
 
 from __future__ import annotations
 
+import asyncio
+import ipaddress
+import re
 from collections.abc import Iterable
 from urllib.parse import urlsplit
 
@@ -26,6 +32,8 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]")
 JSON_TYPE = "application/json"
+BODY_TIMEOUT_S = 10.0  # s from the headers to the end of a body (at most 4 KB: a trickle is refused)
+_DNS_NAME = re.compile(r"(?!-)[a-z0-9_-]{1,63}(?<!-)(\.(?!-)[a-z0-9_-]{1,63}(?<!-))*\.?")
 
 Authority = tuple[str, int | None]
 
@@ -50,14 +58,25 @@ def parse_authority(value: str) -> Authority | None:
     return parts.hostname.lower(), port
 
 
+def check_allowed(entry: str) -> Authority:
+    """An ``allowed_hosts`` entry as (host, port or None); ValueError unless it is a DNS name or an
+    IP address, with an optional port."""
+    authority = parse_authority(entry)
+    if authority is None or not _is_host_name(authority[0]):
+        raise ValueError(f"allowed host {entry!r} is not a host name or host:port")
+    return authority
+
+
+def _is_host_name(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+        return True
+    except ValueError:
+        return len(name) <= 253 and _DNS_NAME.fullmatch(name) is not None
+
+
 def _allowed(entries: Iterable[str]) -> list[Authority]:
-    parsed = []
-    for entry in entries:
-        authority = parse_authority(entry)
-        if authority is None:
-            raise ValueError(f"allowed host {entry!r} is not a host name or host:port")
-        parsed.append(authority)
-    return parsed
+    return [check_allowed(entry) for entry in entries]
 
 
 def check_host(host: str, allowed: list[Authority]) -> None:
@@ -123,8 +142,10 @@ async def read_body(headers: Headers, receive: Receive, limit: int) -> bytes:
 class RequestGuard:
     """ASGI middleware applying the checks above to every HTTP request."""
 
-    def __init__(self, app: ASGIApp, *, allowed_hosts: Iterable[str], max_body: int) -> None:
+    def __init__(self, app: ASGIApp, *, allowed_hosts: Iterable[str], max_body: int,
+                 body_timeout: float = BODY_TIMEOUT_S) -> None:
         self.app, self.allowed, self.max_body = app, _allowed(allowed_hosts), max_body
+        self.body_timeout = body_timeout
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -136,13 +157,21 @@ class RequestGuard:
             check_origin(headers, scope["method"], scope["path"])
             if scope["method"] not in SAFE_METHODS:
                 check_json(headers)
-                receive = _replay(await read_body(headers, receive, self.max_body), receive)
+                receive = _replay(await self._body(headers, receive), receive)
         except Rejected as exc:
-            close = {"Connection": "close"} if exc.status in (400, 413) else None
+            close = {"Connection": "close"} if exc.status in (400, 408, 413) else None
             response = JSONResponse({"detail": str(exc)}, status_code=exc.status, headers=close)
             await response(scope, receive, send)
             return
         await self.app(scope, receive, send)
+
+
+    async def _body(self, headers: Headers, receive: Receive) -> bytes:
+        try:
+            return await asyncio.wait_for(read_body(headers, receive, self.max_body),
+                                          self.body_timeout)
+        except TimeoutError:
+            raise Rejected(408, f"request body not received within {self.body_timeout:g} s") from None
 
 
 def _replay(body: bytes, receive: Receive) -> Receive:
