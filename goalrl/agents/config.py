@@ -184,6 +184,22 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
+def config_difference(old: dict[str, Any], now: dict[str, Any]) -> str | None:
+    """The first field (by name) in which the config dict ``old`` of a run differs from ``now``
+    (``to_dict`` of a resolved config), said as ``NAME X, not Y`` with ``now``'s value first;
+    None when they are the same. A field added since ``old`` was written matches when ``now``
+    keeps its default (the rule of run reuse, ``goalrl.experiments.runs.cached_result``)."""
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    now = {k: v for k, v in now.items() if k in old or v != defaults.get(k, dataclasses.MISSING)}
+    for name in sorted(set(old) | set(now)):
+        if name not in now:
+            return f"{name}: not a field of this version's config"
+        if old.get(name, dataclasses.MISSING) != now[name]:
+            was = old.get(name, "unset")
+            return f"{flag(name)} {now[name]}, not {was}"
+    return None
+
+
 def paper_schedule(cfg: TrainConfig) -> Schedule:
     """(epoch steps E, test steps T, memory) of the paper for the env of ``cfg``."""
     return ENVS.get(cfg.env).schedule(cfg)

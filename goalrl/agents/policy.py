@@ -28,16 +28,23 @@ CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
 
 def save_checkpoint(
     path: Path, actor: QValueActor, *, config: dict[str, Any], grid_shape: tuple[int, int],
-    n_actions: int, epoch: int,
+    n_actions: int, epoch: int, state_dict: dict[str, torch.Tensor] | None = None,
 ) -> None:
-    """Write a checkpoint atomically (temporary name, then rename)."""
+    """Write a checkpoint atomically (temporary name, then rename); ``state_dict``: weights to
+    write instead of the actor's own (of the same network)."""
     payload = {
         "config": plain(config, "config"),
         "grid_shape": list(grid_shape),
         "n_actions": n_actions,
-        "state_dict": actor.state_dict(),
+        "state_dict": actor.state_dict() if state_dict is None else state_dict,
         "epoch": epoch,
     }
+    write_payload(path, payload)
+
+
+def write_payload(path: Path, payload: dict[str, Any]) -> None:
+    """``torch.save`` of ``payload`` (tensors and plain values) to ``path`` atomically: a
+    temporary name, then a rename; an OSError naming ``path`` when the write fails."""
     tmp = path.with_name(path.name + ".tmp")
     try:
         torch.save(payload, tmp)  # a path, not a buffer: the archive inside is named after it

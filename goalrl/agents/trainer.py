@@ -37,13 +37,22 @@ from goalrl.agents.epochs import TestMetrics, best_epoch, run_test_epoch
 from goalrl.agents.gdqn import GDQNLoss, make_target_updater
 from goalrl.agents.her import make_her_buffer
 from goalrl.agents.networks import make_qvalue_actor
-from goalrl.agents.policy import CHECKPOINTS, save_checkpoint
+from goalrl.agents.policy import CHECKPOINTS, save_checkpoint, write_payload
 from goalrl.agents.registry import AGENTS
+from goalrl.agents.resume import (
+    Clock,
+    capture,
+    load_collector_state,
+    load_env_state,
+    read_resume_state,
+    resume_path,
+    set_rng_state,
+)
 from goalrl.core.devices import resolve_device
 from goalrl.core.figures import Panel, plot_learning_curve
 from goalrl.core.io import atomic_write_text
 from goalrl.core.logs import plain_torchrl_logs
-from goalrl.core.provenance import provenance
+from goalrl.core.provenance import code_record, provenance
 from goalrl.envs.registry import ENVS, make_env_from_config
 
 TEST_SEED_OFFSET = 1_000_003  # test envs draw episodes independent of the training envs
@@ -181,23 +190,32 @@ def judge_final(cfg: TrainConfig, env: EnvBase, actor: QValueActor) -> dict[str,
     return judged
 
 
-def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
-    """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results."""
+def train(
+    cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True, resume: bool = False
+) -> dict[str, Any]:
+    """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results.
+
+    ``resume``: go on from ``out_dir``/resume.pt (``goalrl.agents.resume``), the state a killed
+    run of the same config saved at its last finished test epoch; from the start when there is
+    none. The results equal those of a run that was never interrupted (bit for bit on the CPU).
+    """
     cfg = cfg.resolved()
     plain_torchrl_logs()  # no colour codes in logs that are no terminal
     out = Path(out_dir)
+    state = read_resume_state(out, cfg) if resume else None  # refused before any work
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     device, logger = resolve_device(cfg.device), make_logger(cfg, out)
-    start, cpu_start = time.perf_counter(), time.process_time()
+    clock = Clock(**state["clock"]) if state is not None else Clock()
     env = make_env(cfg, cfg.n_envs, cfg.seed)
     test_env = make_test_env(cfg, env)
     shape, n_actions = grid_shape_of(env), int(env.action_spec.space.n)
     actor = make_qvalue_actor(
         shape, n_actions, use_goal=AGENTS.get(cfg.agent).use_goal, arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
     ).to(device)
-    history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress, logger)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress, logger,
+                          state=state, clock=clock)
+    wall, cpu = clock.wall(), clock.cpu()
     if cfg.record:
         _record(cfg, out, test_env, shape)
     results = summarize(cfg, history, wall)
@@ -209,23 +227,42 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> di
     plot_learning_curve(history, out / "learning_curve.png", title=run_title(cfg), panels=[Panel(
         {"success_rate": "success rate (SR)", "overlap_ratio": "overlap ratio (OR)"},
         ylabel="test metric", ylim=(-0.02, 1.02), legend="lower right")])
+    resume_path(out).unlink(missing_ok=True)  # finished: results.json says it all
     return results
 
 
 def _run_epochs(
     cfg: TrainConfig, env: EnvBase, test_env: EnvBase, actor: QValueActor, out: Path,
-    shape: tuple[int, int], n_actions: int, progress: bool, logger: Any = None,
+    shape: tuple[int, int], n_actions: int, progress: bool, logger: Any = None, *,
+    state: dict[str, Any] | None = None, clock: Clock | None = None,
 ) -> list[dict[str, Any]]:
-    """The epoch loop: collect + learn, test after every ``epoch_steps`` env steps."""
+    """The epoch loop: collect + learn, test after every ``epoch_steps`` env steps.
+
+    After each collector batch that finished a test epoch the resume state is saved
+    (``goalrl.agents.resume``); ``state``: such a state to go on from."""
     device = next(actor.parameters()).device
     egreedy = EGreedyModule(env.action_spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end).to(device)
     policy = TensorDictSequential(actor, egreedy)
     learner, buffer = Learner(actor, cfg), make_buffer(cfg, device)
     collector = make_collector(cfg, env, policy, buffer, device)
+    clock = clock or Clock()
     history: list[dict[str, Any]] = []
-    frames, losses, tic = 0, [], time.perf_counter()
+    frames, losses = 0, []
     save: dict[str, Any] = {"config": cfg.to_dict(), "grid_shape": shape, "n_actions": n_actions}
-    bar = tqdm(total=collector.total_frames, disable=not progress, desc=run_title(cfg), unit="step")
+    best: dict[str, Any] | None = None  # the best epoch's weights, for the resume state
+    if state is not None:
+        frames, history, best = _restore(state, cfg, learner, egreedy, buffer, (env, test_env),
+                                         collector, device)
+        if best is not None:  # the file may be of a later epoch the killed run did not save
+            save_checkpoint(out / CHECKPOINTS["best"], actor, epoch=best["epoch"],
+                            state_dict=best["state_dict"], **save)
+        if cfg.logger == "csv":  # make_logger started the metrics afresh
+            for row in history:
+                log_epoch(logger, row)
+    code: dict[str, Any] | None = None
+    tic = time.perf_counter()
+    bar = tqdm(total=collector.total_frames, initial=frames, disable=not progress, desc=run_title(cfg),
+               unit="step")
     for batch in collector:
         if batch is not None:  # rollout mode: [N, k] -> N * k transitions, in any order
             buffer.extend(batch.reshape(-1))
@@ -235,6 +272,7 @@ def _run_epochs(
         if frames >= int(cfg.learning_starts or 0) and len(buffer) >= cfg.batch_size:
             big = buffer.sample(cfg.batch_size * int(cfg.updates_per_batch or 1))  # k minibatches
             losses += [learner.update(mb) for mb in big.split(cfg.batch_size)]
+        tested = len(history)
         while frames >= (len(history) + 1) * int(cfg.epoch_steps or 1) and len(history) < cfg.epochs:
             metrics, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
             history.append(_epoch_row(len(history), frames, egreedy, metrics, losses, tic))
@@ -243,10 +281,56 @@ def _run_epochs(
             bar.set_postfix(sr=f"{metrics.success_rate:.2f}", eps=f"{float(egreedy.eps):.2f}")
             if best_epoch(history) == len(history) - 1:
                 save_checkpoint(out / CHECKPOINTS["best"], actor, epoch=len(history) - 1, **save)
+                best = {"epoch": len(history) - 1,
+                        "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()}}
+        if len(history) > tested:  # no pending losses: they were reset with the epoch
+            code = code or code_record(cells=False)
+            write_payload(resume_path(out), capture(
+                cfg=cfg, code=code, frames=frames, history=history, learner=learner,
+                egreedy=egreedy, buffer=buffer, envs=(env, test_env), collector=collector,
+                best=best, clock=clock))
     bar.close()
     collector.shutdown()
     save_checkpoint(out / CHECKPOINTS["final"], actor, epoch=len(history) - 1, **save)
     return history
+
+
+def _restore(
+    state: dict[str, Any], cfg: TrainConfig, learner: Learner, egreedy: EGreedyModule,
+    buffer: TensorDictReplayBuffer, envs: tuple[EnvBase, ...], collector: Collector,
+    device: torch.device,
+) -> tuple[int, list[dict[str, Any]], dict[str, Any] | None]:
+    """Load a resume state into a run built afresh; (frames, history, best)."""
+    move = _mover(device)
+    learner.loss.load_state_dict(state["learner"]["loss"])
+    learner.optim.load_state_dict(state["learner"]["optim"])
+    learner.steps = state["learner"]["steps"]
+    if state["learner"]["updater_counter"] is not None:
+        learner.updater.counter = state["learner"]["updater_counter"]  # type: ignore[attr-defined]
+    egreedy.load_state_dict(state["egreedy"])
+    buffer.load_state_dict(move(state["buffer"]))
+    for env, env_state in zip(envs, state["envs"], strict=True):
+        load_env_state(env, env_state)
+    load_collector_state(collector, state["collector"], device)
+    set_rng_state(state["rng"])
+    return state["frames"], list(state["history"]), state["best"]
+
+
+def _mover(device: torch.device) -> Any:
+    """A function putting every tensor of a nested payload on ``device`` (identity on the CPU)."""
+    if device.type == "cpu":
+        return lambda obj: obj
+
+    def move(obj: Any) -> Any:
+        if isinstance(obj, torch.Tensor):
+            return obj.to(device)
+        if isinstance(obj, dict):
+            return {k: move(v) for k, v in obj.items()}
+        if isinstance(obj, list | tuple):
+            return type(obj)(move(v) for v in obj)
+        return obj
+
+    return move
 
 
 def _epoch_row(

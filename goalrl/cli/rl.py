@@ -68,7 +68,10 @@ def _add_train(rl_sub: Any) -> None:
     p.add_argument("--frames-per-batch", type=int, default=None,
                    help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_run_folder_flags(p)
+    add_run_folder_flags(p, resume_help=(
+        "--out holds a run: reuse it when finished with this same config; when it was killed, go "
+        "on from its last finished test epoch (RUN/resume.pt), to the numbers of a run never "
+        "interrupted"))
     p.set_defaults(func=train_command)
 
 
@@ -85,7 +88,8 @@ def train_command(args: argparse.Namespace) -> int:
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     cfg.validate()
     markers = (RESULTS_NAME, *CHECKPOINTS.values())
-    if prepare_run_folder(args.out, args, markers) == RESUME:
+    resume = prepare_run_folder(args.out, args, markers) == RESUME
+    if resume:
         res = cached_result(cfg, Path(args.out))
         if res is not None:
             _print_results(res, args.out, reused=True)
@@ -93,7 +97,8 @@ def train_command(args: argparse.Namespace) -> int:
         if (Path(args.out) / RESULTS_NAME).is_file():
             raise finished_elsewise(args.out)
     set_threads()
-    _print_results(train(cfg, args.out, progress=not args.no_progress), args.out)
+    # an unfinished run goes on from its last finished test epoch (goalrl.agents.resume)
+    _print_results(train(cfg, args.out, progress=not args.no_progress, resume=resume), args.out)
     return 0
 
 

@@ -6,8 +6,9 @@
   its ``markers``; never an unrelated folder), then trained afresh;
 * ``--resume``: a finished run of the same config in ``--out`` is reused (its results printed,
   nothing trained; RL runs must also have recorded unchanged code, as recipe reuse requires); an
-  unfinished one (no results yet) is trained again from the start in place; a finished run of
-  another config is refused (use ``--overwrite``).
+  unfinished one (no results yet) goes on from its last finished test epoch (``rl train``: its
+  ``resume.pt``, ``goalrl.agents.resume``) or is trained again from the start in place
+  (``vision train``); a run of another config is refused (use ``--overwrite``).
 
 The handlers check this after the config validated and before any work. Library callers
 (``goalrl.agents.trainer.train``, ``goalrl.vision.train.fit``, the recipes) keep their own reuse.
@@ -23,12 +24,14 @@ from pathlib import Path
 NEW, RESUME = "new", "resume"
 
 
-def add_run_folder_flags(parser: argparse.ArgumentParser) -> None:
+RESUME_HELP = ("--out holds a run: reuse it when finished with this same config, train it again "
+               "when unfinished")
+
+
+def add_run_folder_flags(parser: argparse.ArgumentParser, resume_help: str = RESUME_HELP) -> None:
     """``--resume`` and ``--overwrite`` (one at most)."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--resume", action="store_true",
-                       help="--out holds a run: reuse it when finished with this same config, "
-                            "train it again when unfinished")
+    group.add_argument("--resume", action="store_true", help=resume_help)
     group.add_argument("--overwrite", action="store_true",
                        help="--out holds a run: delete it first, then train")
 
