@@ -69,17 +69,18 @@ def test_a_run_folder_is_reused_or_replaced_only_when_asked(tmp_path: Path, caps
     assert main([*RL, "--out", str(out), "--resume", "--seed", "1"]) == 2
     assert _error(capsys) == (f"--resume: {out} holds a finished run of another config (or of "
                               "changed code); pass --overwrite to replace it")
-    (out / "stale.rrd").write_bytes(b"an old recording")
+    (out / "notes.txt").write_text("mine")
     assert main([*RL, "--out", str(out), "--overwrite", "--seed", "1"]) == 0
-    assert not (out / "stale.rrd").exists()
+    assert (out / "notes.txt").read_text() == "mine"  # --overwrite removes only what rl train writes
     assert json.loads((out / "results.json").read_text())["config"]["seed"] == 1
 
 
 def test_overwrite_never_deletes_a_folder_that_holds_no_run(tmp_path: Path, capsys) -> None:
     (tmp_path / "notes.txt").write_text("mine")
     assert main([*RL, "--out", str(tmp_path), "--overwrite"]) == 2
-    assert _error(capsys) == (f"--overwrite: {tmp_path} holds no run of this command (none of "
-                              "results.json, policy_best.pt, policy_final.pt); not deleting it")
+    assert _error(capsys) == (f"--overwrite: --out {tmp_path} is not empty and holds no run of "
+                              "`goalrl rl train` (no goalrl-run.json); not touching it: pass a new "
+                              "--out")
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
@@ -92,8 +93,9 @@ def test_vision_train_out_checks_come_before_the_data_is_read(tmp_path: Path, ca
     assert main([*base, "--out", str(afile)]) == 2
     assert _error(capsys) == f"--out {afile} exists and is not a folder"
     assert main([*base, "--out", str(full)]) == 2
-    assert _error(capsys) == (f"--out {full} is not empty; pass --resume to reuse the run in it "
-                              "or --overwrite to delete it first")
+    assert _error(capsys) == (f"--out {full} holds a run written before goalrl marked its run "
+                              "folders (no goalrl-run.json), so goalrl leaves it alone; delete it "
+                              "yourself or pass a new --out")
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.policy import load_policy, save_checkpoint
 from goalrl.cli import main
 from goalrl.core.checkpoints import CheckpointError, load_checkpoint, plain
+from goalrl.core.folders import write_marker
 from goalrl.experiments.evaluate import checkpoint_config
 from goalrl.vision.predict import load_model
 from goalrl.vision.train import TrainConfig, save_run
@@ -95,6 +96,7 @@ def test_vision_train_resume_refuses_a_planted_model(tmp_path: Path, capsys) -> 
     make_study(tmp_path)  # a small dataset in tmp_path/data
     cfg = TrainConfig(data=str(data), out=str(run), epochs=1, image_size=16, progress=False)
     run.mkdir()
+    write_marker(run, "vision train")  # a shared run folder carries its marker too
     (run / "config.json").write_text(__import__("json").dumps(plain(cfg)))
     _plant(run / "model.pt", flag)
     assert main(["vision", "train", "--data", str(data), "--out", str(run), "--epochs", "1",

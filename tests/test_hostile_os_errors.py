@@ -52,7 +52,7 @@ def test_a_full_disk_is_one_line_naming_the_file(tmp_path: Path, study: list[str
     out = tmp_path / "report"
     assert main([*study, "--out", str(out)]) == 2
     assert _error(capsys) == f"{out / 'human_vs_model.json'}: no space left on device"
-    assert list(out.iterdir()) == []  # the temporary is gone
+    assert not out.exists()  # the temporary is gone, and the folder the report made for it
 
 
 @pytest.mark.parametrize(("code", "why"), [

@@ -26,6 +26,7 @@ import goalrl.agents.trainer as trainer
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.resume import RESUME_NAME
 from goalrl.cli import main
+from goalrl.core.folders import write_marker
 from goalrl.core.provenance import digest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,6 +61,7 @@ def replace(src, dst):  # write_payload's rename of resume.pt.tmp into resume.pt
 policy.os = type(os)("os_with_a_kill")
 policy.os.__dict__.update(os.__dict__, replace=replace)
 from goalrl.cli import main
+from goalrl.core.folders import write_marker
 sys.exit(main(sys.argv[3:]))
 """
 
@@ -140,6 +142,8 @@ class Crash(Exception):
 def crashed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The folder of a run of RUN that stopped right after saving test epoch 1."""
     out = tmp_path_factory.mktemp("crashed") / "run"
+    out.mkdir()
+    write_marker(out, "rl train")  # as the CLI does first
     real = trainer.write_payload
 
     def write_then_crash(path: Path, payload: dict[str, Any]) -> None:

@@ -11,15 +11,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from goalrl.cli.run_folder import (
-    RESUME,
-    add_run_folder_flags,
-    finished_elsewise,
-    prepare_run_folder,
-)
+from goalrl.cli.run_folder import RESUME, add_run_folder_flags, finished_elsewise, run_folder
 from goalrl.core.flags import RegistryChoice, add_flags, config_from_args
 
 RESULTS_NAME = "results.json"  # what goalrl.agents.trainer.train writes last
+# what rl train writes into --out (--overwrite removes these and nothing else): the trainer's files,
+# its resume state, the metrics of the csv / tensorboard logger and wandb's folder
+RL_OWNED = (RESULTS_NAME, "policy_best.pt", "policy_final.pt", "learning_curve.png", "resume.pt",
+            "metrics", "wandb")
 
 RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules adding ``rl <cmd>``
 
@@ -80,25 +79,24 @@ def train_command(args: argparse.Namespace) -> int:
 
     The config and ``--out`` are checked before any work (``goalrl.cli.run_folder``)."""
     from goalrl.agents.config import TrainConfig
-    from goalrl.agents.policy import CHECKPOINTS
     from goalrl.agents.trainer import train
     from goalrl.core.threads import set_threads
     from goalrl.experiments.runs import cached_result
 
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     cfg.validate()
-    markers = (RESULTS_NAME, *CHECKPOINTS.values())
-    resume = prepare_run_folder(args.out, args, markers) == RESUME
-    if resume:
-        res = cached_result(cfg, Path(args.out))
-        if res is not None:
-            _print_results(res, args.out, reused=True)
-            return 0
-        if (Path(args.out) / RESULTS_NAME).is_file():
-            raise finished_elsewise(args.out)
-    set_threads()
-    # an unfinished run goes on from its last finished test epoch (goalrl.agents.resume)
-    _print_results(train(cfg, args.out, progress=not args.no_progress, resume=resume), args.out)
+    with run_folder(args.out, args, "rl train", RL_OWNED) as how:
+        resume = how == RESUME
+        if resume:
+            res = cached_result(cfg, Path(args.out))
+            if res is not None:
+                _print_results(res, args.out, reused=True)
+                return 0
+            if (Path(args.out) / RESULTS_NAME).is_file():
+                raise finished_elsewise(args.out)
+        set_threads()
+        # an unfinished run goes on from its last finished test epoch (goalrl.agents.resume)
+        _print_results(train(cfg, args.out, progress=not args.no_progress, resume=resume), args.out)
     return 0
 
 

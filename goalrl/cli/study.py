@@ -129,6 +129,7 @@ def served_hosts(host: str, port: int, extra: list[str]) -> list[str]:
 
 def run_report(args: argparse.Namespace) -> int:
     """Score the stored ratings and write the report files."""
+    from goalrl.core.folders import folder_lock
     from goalrl.study.catalog import Catalog
     from goalrl.study.report import open_store, score_groups, write_report
 
@@ -144,8 +145,11 @@ def run_report(args: argparse.Namespace) -> int:
     p_stable, source = model_predictions(args, catalog, rated)
     results = score_groups(ratings, catalog, p_stable)
     config = {"db": str(args.db), "data": str(args.data), "model": source}
-    paths = write_report(results, args.out, subjects=len({r.subject for r in ratings}),
-                         model_source=source, config=config, p_stable=p_stable)
+    busy = (f"--out {args.out} is being written by another goalrl command (it holds the folder's "
+            "lock); wait for it to finish or pass another --out")
+    with folder_lock(args.out, busy):
+        paths = write_report(results, args.out, subjects=len({r.subject for r in ratings}),
+                             model_source=source, config=config, p_stable=p_stable)
     print(paths["md"].read_text(), end="")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

@@ -4,18 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
-from goalrl.cli.run_folder import (
-    RESUME,
-    add_run_folder_flags,
-    finished_elsewise,
-    prepare_run_folder,
-)
+from goalrl.cli.run_folder import RESUME, add_run_folder_flags, finished_elsewise, run_folder
 from goalrl.core.flags import RegistryChoice, add_flags, config_from_args, split_list
 
-RUN_MARKERS = ("model.pt", "config.json", "eval.json", "history.json")  # what vision train writes
+# what vision train writes into --out (--overwrite removes these and nothing else)
+VISION_OWNED = ("model.pt", "config.json", "eval.json", "history.json", "provenance.json",
+                "learning_curve.png")
 
 
 def register(subparsers: Any) -> None:
@@ -63,17 +61,19 @@ def _train(args: argparse.Namespace) -> int:
     if index_path(Path(cfg.data)).is_file():  # before --out is touched (or, --overwrite, deleted);
         check_split_memory(cfg.data, cfg.train_groups, cfg.test_groups,  # without a dataset,
                            cfg.image_size, cfg.masks, cfg.train_per_group)  # --out is checked first
-    if prepare_run_folder(cfg.out, args, RUN_MARKERS) == RESUME:
-        if cfg.finished_in(cfg.out):
-            _print_report(evaluate_run(cfg.out, cfg.data, cfg.test_groups, progress=cfg.progress))
-            return 0
-        if (Path(cfg.out) / "model.pt").is_file():
-            raise finished_elsewise(cfg.out)
-    _print_report(fit(cfg))
+    with run_folder(cfg.out, args, "vision train", VISION_OWNED) as how:
+        if how == RESUME:
+            if cfg.finished_in(cfg.out):
+                _print_report(evaluate_run(cfg.out, cfg.data, cfg.test_groups, progress=cfg.progress))
+                return 0
+            if (Path(cfg.out) / "model.pt").is_file():
+                raise finished_elsewise(cfg.out)
+        _print_report(fit(cfg))
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from goalrl.core.folders import folder_lock
     from goalrl.core.recording import check_record_path
     from goalrl.core.threads import set_threads
     from goalrl.vision.predict import evaluate_run
@@ -81,8 +81,12 @@ def _eval(args: argparse.Namespace) -> int:
     if args.record is not None:
         check_record_path(args.record)
     set_threads(args.threads)
-    report = evaluate_run(args.run, args.data, args.groups, record=args.record,
-                          progress=not args.no_progress)
+    busy = (f"--run {args.run} is being written by another goalrl command (it holds the folder's "
+            "lock); wait for it to finish")
+    # RUN/eval.json is written into the run folder: not while a vision train writes it
+    with folder_lock(args.run, busy, create=False) if Path(args.run).is_dir() else nullcontext():
+        report = evaluate_run(args.run, args.data, args.groups, record=args.record,
+                              progress=not args.no_progress)
     _print_report(report)
     return 0
 

@@ -154,9 +154,23 @@ def stage_rl(report: Report, out: Path, scale: QuickstartScale, seed: int,
     return res
 
 
+# what the quickstart writes into --out: a folder holding one of these but no goalrl-run.json is
+# a quickstart written before run folders were marked (refused, like any unmarked folder)
+QUICKSTART_OWNED = ("report.md", "report.html", "summary.json", "towers", "vision-run", "rl-run",
+                    "contact_sheet.png", "cam_examples.png", "episode_strip.png", "stacking.rrd")
+
+
 def run(args: argparse.Namespace) -> int:
+    """``goalrl quickstart``: --out is new, empty or a quickstart's own (``goalrl-run.json``;
+    then each stage resumes or redoes its part); it holds the folder's lock throughout."""
+    from goalrl.cli.run_folder import run_folder
+
+    with run_folder(args.out, None, "quickstart", QUICKSTART_OWNED):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     scale, progress = SCALES[args.scale], not args.no_progress
     report = Report("goalrl quickstart")
     t0 = time.perf_counter()

@@ -15,7 +15,6 @@ One ``generate`` at a time per folder: it holds an exclusive ``flock`` on the fo
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import zlib
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from goalrl import __version__
+from goalrl.core.folders import folder_lock as core_folder_lock
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.parallel import EXECUTORS
 from goalrl.towers import layout
@@ -109,24 +109,16 @@ def generate(
 
 @contextmanager
 def folder_lock(root: Path) -> Iterator[None]:
-    """Hold an exclusive flock on folder ``root`` (created if absent; no lock file is left).
+    """Hold an exclusive flock on folder ``root`` (``goalrl.core.folders.folder_lock``: created if
+    absent and removed again when a refusal leaves it empty; no lock file is left).
 
     ValueError naming the folder when another process holds it. The lock goes with the process
     (exit or kill); spawned workers do not inherit it.
     """
-    if root.exists() and not root.is_dir():
-        raise ValueError(f"{root} exists and is not a folder")
-    root.mkdir(parents=True, exist_ok=True)
-    fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ValueError(f"{root} is being written by another `goalrl data generate` (it holds "
-                             "the folder's lock); wait for it to finish, then rerun to resume") from None
+    busy = (f"{root} is being written by another `goalrl data generate` (it holds the folder's "
+            "lock); wait for it to finish, then rerun to resume")
+    with core_folder_lock(root, busy):
         yield
-    finally:
-        os.close(fd)  # releases the lock
 
 
 def validate_config(config: GenerateConfig) -> None:
