@@ -174,3 +174,83 @@ def test_quickstart_refuses_a_folder_that_is_not_its_own(
     assert main([*base, str(tmp_path / "new")]) == 0
     assert ran == [[MARKER_NAME, "report.md"], [MARKER_NAME]]
 
+
+# ------------------------------------------------------------------ data view
+@pytest.fixture(scope="module")
+def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from goalrl.towers.writer import GenerateConfig, generate
+
+    root = tmp_path_factory.mktemp("view-src") / "src"
+    generate(root, GenerateConfig(groups=("4B-2D-Uni",), per_group=4, image_size=32, seed=5),
+             workers=1, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def whole(source: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from goalrl.towers.views import View, render_view
+
+    out = tmp_path_factory.mktemp("view-whole") / "view"
+    render_view(source, out, View(elevation_deg=30.0), 32, progress=False)  # as the CLI passes it
+    return out
+
+
+VIEW = ["--elevation", "30", "--image-size", "32", "--no-progress"]
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_data_view_resumes_after_a_crash(
+    source: Path, whole: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import goalrl.towers.views as views
+
+    real, drawn = views._draw_chunk, []
+
+    def crash_after_two(dst: Path, view: Any, size: int, rows: list[dict[str, Any]]) -> Any:
+        if len(drawn) == 2:
+            raise KeyboardInterrupt  # as a kill: the run stops between two scenes
+        drawn.extend(row["id"] for row in rows)
+        return real(dst, view, size, rows)
+
+    monkeypatch.setattr(views, "CHUNK", 1)
+    monkeypatch.setattr(views, "_draw_chunk", crash_after_two)
+    out = tmp_path / "view"
+    assert main(["data", "view", str(source), "--out", str(out), *VIEW]) == 130
+    assert (out / "metadata.json").is_file() and not (out / "images" / "metadata.jsonl").exists()
+    (out / "images" / ".x.png.1a2b.tmp").write_bytes(b"half")  # a write the kill cut short
+    capsys.readouterr()
+    drawn.clear()
+    assert main(["data", "view", str(source), "--out", str(out), *VIEW]) == 0  # no longer blocked
+    assert capsys.readouterr().out == f"{out}: 4 scenes drawn from view e30-full at 32 px\n"
+    assert len(drawn) == 2  # the two finished scenes were kept
+    assert _tree(out) == _tree(whole)  # the same bytes as a run never interrupted
+
+
+def test_data_view_finishes_a_folder_an_older_goalrl_left_half_written(
+    source: Path, whole: Path, tmp_path: Path,
+) -> None:
+    out = tmp_path / "view"
+    for folder in ("images", "masks"):  # images first, metadata last: what older views left
+        (out / folder).mkdir(parents=True)
+        name = next(p.name for p in (whole / folder).glob("*.png"))
+        (out / folder / name).write_bytes(b"stale")
+    assert main(["data", "view", str(source), "--out", str(out), *VIEW]) == 0
+    assert _tree(out) == _tree(whole)
+
+
+def test_a_refused_data_view_leaves_no_folder(
+    source: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = tmp_path / "view"
+    assert main(["data", "view", str(tmp_path / "nothing"), "--out", str(out), *VIEW]) == 2
+    capsys.readouterr()
+    assert not out.exists()
+    with folder_lock(out):
+        assert main(["data", "view", str(source), "--out", str(out), *VIEW]) == 2
+    assert _error(capsys) == (f"{out} is being written by another `goalrl data view` (it holds the "
+                              "folder's lock); wait for it to finish, then rerun to resume")
+    assert _listing(out) == []

@@ -12,8 +12,9 @@ distance (``render.FIXED_DISTANCE``), centred on each tower like it, with its ow
 
 The new folder holds ``images/``, ``masks/`` and the index (each row as in the source, with the
 view's ``pixels_per_metre`` and ``in_view``: whether the tower's mask stays off the image border);
-``metadata.json`` is the source's plus a ``view`` entry, ``summary.json`` the source's. There are no
-after frames (the source does not record final poses), so CAM-vs-flow cannot run on a view.
+``metadata.json`` is the source's plus a ``view`` entry, ``summary.json`` the source's. The
+metadata is written first and the index last, so a killed run resumes when rerun (one run at a
+time per folder: it holds the folder's lock). There are no after frames (the source does not record final poses), so CAM-vs-flow cannot run on a view.
 
     goalrl data view SRC --out DST [--elevation DEG] [--window M] [--image-size PX] [--workers N]
 """
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from goalrl.backends.pybullet_render import CameraSpec, TinyRendererClient
+from goalrl.core.folders import folder_lock
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.parallel import exit_with_parent
 from goalrl.scene import Scene
@@ -100,8 +102,10 @@ def render_view(
 ) -> int:
     """Draw every scene of dataset ``src`` from ``view`` at ``image_size`` px into ``dst``.
 
-    ``dst`` must be new or empty, or a finished view of the same source, view and size (then
-    nothing is drawn: its scene count is returned). Same inputs, same bytes, for any ``workers``.
+    ``dst`` must be new or empty, or a view of the same source, view and size: a finished one
+    (nothing is drawn: its scene count is returned) or one a killed run left (it resumes: the
+    scenes whose image and mask decode are kept, the others drawn). Same inputs, same bytes, for
+    any ``workers``, resumed or not. One run at a time per ``dst`` (it holds the folder's lock).
     """
     src, dst = Path(src), Path(dst)
     render.check_image_size(image_size)
@@ -109,16 +113,19 @@ def render_view(
         raise ValueError(f"--workers must be an integer from 1 to {MAX_WORKERS}, got {workers!r}")
     rows = layout.read_index(src)
     meta = {**layout.read_metadata(src), VIEW_KEY: _view_entry(src, view, image_size)}
-    if _finished(dst, meta):
-        return len(layout.read_index(dst))
-    _prepare(dst)
-    chunks = [rows[i:i + CHUNK] for i in range(0, len(rows), CHUNK)]
-    out: list[dict[str, Any]] = []
-    for done in _progress(_draw_all(dst, view, image_size, chunks, workers), len(chunks), progress):
-        out.extend(done)
-    shutil.copy(src / layout.SUMMARY_NAME, dst / layout.SUMMARY_NAME)
-    layout.write_index(dst, out)
-    atomic_write_text(dst / layout.METADATA_NAME, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    busy = (f"{dst} is being written by another `goalrl data view` (it holds the folder's lock); "
+            "wait for it to finish, then rerun to resume")
+    with folder_lock(dst, busy):
+        if _finished(dst, meta):
+            return len(layout.read_index(dst))
+        kept = _prepare(dst, meta, rows, view, image_size)  # metadata.json first: a rerun resumes
+        todo = [row for row in rows if row["id"] not in kept]
+        chunks = [todo[i:i + CHUNK] for i in range(0, len(todo), CHUNK)]
+        for done in _progress(_draw_all(dst, view, image_size, chunks, workers), len(chunks), progress):
+            kept.update((row["id"], row) for row in done)
+        out = [kept[row["id"]] for row in rows]  # the source's order
+        shutil.copy(src / layout.SUMMARY_NAME, dst / layout.SUMMARY_NAME)
+        layout.write_index(dst, out)  # last: the view is finished
     return len(out)
 
 
@@ -143,11 +150,50 @@ def _finished(dst: Path, meta: dict[str, Any]) -> bool:
     return layout.index_path(dst).is_file()
 
 
-def _prepare(dst: Path) -> None:
-    if dst.exists() and (not dst.is_dir() or any(p.name != layout.IMAGES for p in dst.iterdir())):
+def _prepare(
+    dst: Path, meta: dict[str, Any], rows: Sequence[dict[str, Any]], view: View, size: int,
+) -> dict[str, dict[str, Any]]:
+    """Make ``dst`` a view in progress (``metadata.json`` written first); the index rows of the
+    scenes a killed run of the same view finished (both PNGs decode), by id.
+
+    A folder without metadata.json must be empty but for ``images/`` and ``masks/`` (a view
+    half-written by an older goalrl, which wrote the metadata last: drawn again in full).
+    """
+    if (dst / layout.METADATA_NAME).is_file():  # _finished checked it is this very view
+        found = dst
+    elif any(p.name not in (layout.IMAGES, layout.MASKS) for p in dst.iterdir()):
         raise ValueError(f"{dst} exists and is not an empty folder")
+    else:
+        found = None
+    layout.remove_temporaries(dst)
     for folder in (layout.IMAGES, layout.MASKS):
         (dst / folder).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(dst / layout.METADATA_NAME, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    if found is None:
+        return {}
+    kept: dict[str, dict[str, Any]] = {}
+    for row in rows:
+        mask = _decoded(layout.png_path(dst, layout.MASKS, row["id"]))
+        if mask is not None and _decoded(layout.png_path(dst, layout.IMAGES, row["id"])) is not None:
+            kept[row["id"]] = _row(row, view, size, mask)
+    return kept
+
+
+def _decoded(path: Path) -> np.ndarray | None:
+    """The PNG at ``path`` as an array; None when it is missing or does not decode."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image)
+    except (OSError, SyntaxError, ValueError):
+        return None
+
+
+def _row(row: dict[str, Any], view: View, size: int, mask: np.ndarray) -> dict[str, Any]:
+    """The view's index row of a scene: the source's plus its scale and whether it stays in view."""
+    return {**row, "pixels_per_metre": round(_scale(view, size), 6),
+            "in_view": not _touches_border(mask)}
 
 
 def _draw_all(
@@ -175,8 +221,7 @@ def _draw_chunk(dst: Path, view: View, size: int, rows: list[dict[str, Any]]) ->
         frame = client.draw(scene, view.camera(scene, size))
         atomic_write_bytes(layout.png_path(dst, layout.IMAGES, row["id"]), render.encode_png(frame.rgb))
         atomic_write_bytes(layout.png_path(dst, layout.MASKS, row["id"]), render.encode_png(frame.mask))
-        out.append({**row, "pixels_per_metre": round(_scale(view, size), 6),
-                    "in_view": not _touches_border(frame.mask)})
+        out.append(_row(row, view, size, frame.mask))
     return out
 
 
