@@ -11,15 +11,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from goalrl.cli.run_folder import (
-    RESUME,
-    add_run_folder_flags,
-    finished_elsewise,
-    prepare_run_folder,
-)
+from goalrl.cli.run_folder import RESUME, add_run_folder_flags, finished_elsewise, run_folder
 from goalrl.core.flags import RegistryChoice, add_flags, config_from_args
 
 RESULTS_NAME = "results.json"  # what goalrl.agents.trainer.train writes last
+# what rl train writes into --out (--overwrite removes these and nothing else): the trainer's files,
+# its resume state, the metrics of the csv / tensorboard logger and wandb's folder
+RL_OWNED = (RESULTS_NAME, "policy_best.pt", "policy_final.pt", "learning_curve.png", "resume.pt",
+            "metrics", "wandb")
 
 RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules adding ``rl <cmd>``
 
@@ -68,7 +67,10 @@ def _add_train(rl_sub: Any) -> None:
     p.add_argument("--frames-per-batch", type=int, default=None,
                    help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_run_folder_flags(p)
+    add_run_folder_flags(p, resume_help=(
+        "--out holds a run: reuse it when finished with this same config; when it was killed, go "
+        "on from its last finished test epoch (RUN/resume.pt), to the numbers of a run never "
+        "interrupted"))
     p.set_defaults(func=train_command)
 
 
@@ -77,35 +79,42 @@ def train_command(args: argparse.Namespace) -> int:
 
     The config and ``--out`` are checked before any work (``goalrl.cli.run_folder``)."""
     from goalrl.agents.config import TrainConfig
-    from goalrl.agents.policy import CHECKPOINTS
     from goalrl.agents.trainer import train
     from goalrl.core.threads import set_threads
     from goalrl.experiments.runs import cached_result
 
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     cfg.validate()
-    markers = (RESULTS_NAME, *CHECKPOINTS.values())
-    if prepare_run_folder(args.out, args, markers) == RESUME:
-        res = cached_result(cfg, Path(args.out))
-        if res is not None:
-            _print_results(res, args.out, reused=True)
-            return 0
-        if (Path(args.out) / RESULTS_NAME).is_file():
-            raise finished_elsewise(args.out)
-    set_threads()
-    _print_results(train(cfg, args.out, progress=not args.no_progress), args.out)
+    with run_folder(args.out, args, "rl train", RL_OWNED) as how:
+        resume = how == RESUME
+        if resume:
+            res = cached_result(cfg, Path(args.out))
+            if res is not None:
+                _print_results(res, args.out, reused=True)
+                return 0
+            if (Path(args.out) / RESULTS_NAME).is_file():
+                raise finished_elsewise(args.out)
+        set_threads()
+        # an unfinished run goes on from its last finished test epoch (goalrl.agents.resume)
+        _print_results(train(cfg, args.out, progress=not args.no_progress, resume=resume), args.out)
     return 0
 
 
 def _add_eval(rl_sub: Any) -> None:
-    from goalrl.experiments.evaluate import DEFAULT_SEED, SPLITS  # torch-free at import
+    from goalrl.experiments.evaluate import (  # torch-free at import
+        DEFAULT_SEED,
+        MAX_EPISODES,
+        SPLITS,
+    )
 
     p = rl_sub.add_parser("eval", help="roll a finished run's checkpoint greedily on fresh episodes "
                           "of its stacking env")
     p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
     p.add_argument("--checkpoint", choices=("best", "final"), default="best",
                    help="best test epoch (the paper's) or the last epoch")
-    p.add_argument("--episodes", type=int, default=300, help="envs, one episode each")
+    p.add_argument("--episodes", type=int, default=300,
+                   help=f"envs, one episode each, rolled as one batch (at most {MAX_EPISODES}: "
+                        "about 4 KB each)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the episodes (the unseen recipes')")
     p.add_argument("--split", choices=SPLITS, default=None,
                    help="stacking-unseen: its train or held-out structures (default: the run's)")
@@ -119,9 +128,15 @@ def eval_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl eval``: SR and the outcome counts of the first episode per env."""
     import json
 
+    from goalrl.core.io import atomic_write_text
     from goalrl.core.threads import set_threads
-    from goalrl.experiments.evaluate import evaluate_checkpoint
+    from goalrl.experiments.evaluate import MAX_EPISODES, evaluate_checkpoint
 
+    if args.episodes > MAX_EPISODES:  # before the checkpoint is read
+        raise ValueError(f"--episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
+                         f"batch), got {args.episodes}")
+    if args.json:
+        _check_json_path(args.json)  # before the episodes: a bad path is refused in a second
     set_threads()
     ev = evaluate_checkpoint(args.run, which=args.checkpoint, episodes=args.episodes, seed=args.seed,
                              split=args.split, guard=args.loop_guard)
@@ -134,8 +149,18 @@ def eval_command(args: argparse.Namespace) -> int:
         payload = {"run": args.run, "checkpoint": args.checkpoint, "episodes": args.episodes,
                    "seed": args.seed, "split": args.split, "loop_guard": args.loop_guard,
                    "success_rate": ev.success_rate, "counts": counts}
-        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+        atomic_write_text(Path(args.json), json.dumps(payload, indent=2) + "\n")
     return 0
+
+
+def _check_json_path(path: str) -> None:
+    """ValueError naming ``--json`` for a folder or a file in a missing folder."""
+    file = Path(path)
+    parent = file.parent if str(file.parent) else Path(".")
+    if file.is_dir():
+        raise ValueError(f"--json {path} is a folder; give a FILE.json")
+    if not parent.is_dir():
+        raise ValueError(f"--json {path}: folder {parent} does not exist")
 
 
 def _print_results(res: dict[str, Any], out: str, reused: bool = False) -> None:

@@ -24,6 +24,9 @@ STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end w
 SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
 DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
 FINGERPRINT_EPISODES = 4  # episodes per evaluation of a --fingerprint replay (goalrl.core.fingerprint)
+# The episodes run as one batch of envs (their seeds, so the numbers, depend on it): about 4 KB of
+# env state each (measured on stacking, 2 blocks), so 100 000 stay under 1 GB.
+MAX_EPISODES = 100_000
 
 
 @dataclass
@@ -44,13 +47,15 @@ class Evaluation:
 
 def checkpoint_config(run: str | Path, which: str = "best") -> Any:
     """The ``TrainConfig`` stored in ``run``'s ``which`` checkpoint (``load_policy`` checks both)."""
-    import torch
-
     from goalrl.agents.config import from_dict
-    from goalrl.agents.policy import CHECKPOINTS
+    from goalrl.agents.policy import read_checkpoint
+    from goalrl.core.checkpoints import CheckpointError
 
-    path = Path(run) / CHECKPOINTS[which]
-    return from_dict(torch.load(path, map_location="cpu", weights_only=False)["config"])
+    path, payload = read_checkpoint(run, which)  # read as data: a planted pickle is refused
+    try:
+        return from_dict(payload["config"])
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(path, f"its config is not a TrainConfig: {exc}") from None
 
 
 def eval_config(cfg: Any, split: str | None) -> Any:
@@ -78,6 +83,9 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
+                         f"batch), got {episodes}")
     policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
     cfg = eval_config(checkpoint_config(run, which), split)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)

@@ -193,6 +193,23 @@ def config_from(meta: dict[str, Any]) -> GenerateConfig:
     return GenerateConfig(**fields)
 
 
+def is_temporary(path: Path) -> bool:
+    """Names made by goalrl.scene.atomic_write_*: ``.<name>.<random>.tmp``."""
+    return path.name.startswith(".") and path.name.endswith(".tmp")
+
+
+def remove_temporaries(root: Path) -> int:
+    """Delete temporaries left in ``root`` and its subfolders by a killed run; return how many."""
+    count = 0
+    for folder in [root, *(root / s for s in SUBFOLDERS)]:
+        if folder.is_dir():
+            for p in folder.iterdir():
+                if is_temporary(p) and p.is_file():
+                    p.unlink()
+                    count += 1
+    return count
+
+
 def dataset_digest(root: str | Path) -> str:
     """SHA-256 over every file's relative path and bytes (sorted): equal digests, equal datasets."""
     root = Path(root)

@@ -19,7 +19,9 @@ from goalrl.towers.layout import (
     SCHEMA_VERSION,
     SUBFOLDERS,
     dumps,
+    is_temporary,
     read_metadata,
+    remove_temporaries,
 )
 
 LABEL_DEFINITION = (
@@ -90,7 +92,7 @@ def prepare_folder(root: Path, config: GenerateConfig) -> None:
     meta_path = root / METADATA_NAME
     if meta_path.is_file():
         _check_same(root, read_metadata(root), want)
-    elif root.is_dir() and any(p for p in root.iterdir() if not _is_temporary(p)):
+    elif root.is_dir() and any(p for p in root.iterdir() if not is_temporary(p)):
         raise ValueError(f"{root} is not empty and holds no goalrl dataset (no {METADATA_NAME})")
     remove_temporaries(root)
     if not meta_path.is_file():  # first, so a run killed right after still resumes
@@ -111,23 +113,6 @@ def _check_same(root: Path, have: dict[str, Any], want: dict[str, Any]) -> None:
         f"{root} holds a dataset made with another configuration ({'; '.join(diffs)}); "
         "choose another folder or delete it"
     )
-
-
-def _is_temporary(path: Path) -> bool:
-    """Names made by goalrl.scene.atomic_write_*: ``.<name>.<random>.tmp``."""
-    return path.name.startswith(".") and path.name.endswith(".tmp")
-
-
-def remove_temporaries(root: Path) -> int:
-    """Delete temporaries left in ``root`` and its subfolders by a killed run; return how many."""
-    count = 0
-    for folder in [root, *(root / s for s in SUBFOLDERS)]:
-        if folder.is_dir():
-            for p in folder.iterdir():
-                if _is_temporary(p) and p.is_file():
-                    p.unlink()
-                    count += 1
-    return count
 
 
 def summarize(config: GenerateConfig, rows: list[dict[str, Any]], version: str) -> dict[str, Any]:

@@ -15,7 +15,6 @@ One ``generate`` at a time per folder: it holds an exclusive ``flock`` on the fo
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import zlib
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from goalrl import __version__
+from goalrl.core.folders import folder_lock as core_folder_lock
 from goalrl.core.io import atomic_write_bytes, atomic_write_text
 from goalrl.core.parallel import EXECUTORS
 from goalrl.towers import layout, provenance
@@ -36,6 +36,9 @@ from goalrl.towers.jobs import GenerateConfig, SceneOutput, designated_label, sc
 
 SPLIT_STREAM = 2**32 - 1  # third entropy word of the split generator (scene indices stay below)
 MAX_PER_GROUP = 1_000_000
+MAX_SECONDS = 600.0  # simulated seconds per stability check (the paper: 2)
+MAX_HZ = 100_000  # simulation rate (the paper: 1000)
+MAX_ATTEMPTS_LIMIT = 1_000_000  # towers sampled per scene at most (default 500)
 
 __all__ = ["GenerateConfig", "GenerateReport", "generate", "index_finished", "split_of"]
 
@@ -106,24 +109,16 @@ def generate(
 
 @contextmanager
 def folder_lock(root: Path) -> Iterator[None]:
-    """Hold an exclusive flock on folder ``root`` (created if absent; no lock file is left).
+    """Hold an exclusive flock on folder ``root`` (``goalrl.core.folders.folder_lock``: created if
+    absent and removed again when a refusal leaves it empty; no lock file is left).
 
     ValueError naming the folder when another process holds it. The lock goes with the process
     (exit or kill); spawned workers do not inherit it.
     """
-    if root.exists() and not root.is_dir():
-        raise ValueError(f"{root} exists and is not a folder")
-    root.mkdir(parents=True, exist_ok=True)
-    fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ValueError(f"{root} is being written by another `goalrl data generate` (it holds "
-                             "the folder's lock); wait for it to finish, then rerun to resume") from None
+    busy = (f"{root} is being written by another `goalrl data generate` (it holds the folder's "
+            "lock); wait for it to finish, then rerun to resume")
+    with core_folder_lock(root, busy):
         yield
-    finally:
-        os.close(fd)  # releases the lock
 
 
 def validate_config(config: GenerateConfig) -> None:
@@ -142,6 +137,13 @@ def validate_config(config: GenerateConfig) -> None:
     _check_backend(config)
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {config.seed!r}")
+    seconds = config.seconds
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not (
+        0 < seconds <= MAX_SECONDS
+    ):  # NaN fails the comparison too
+        raise ValueError(f"--seconds must be a number in (0, {MAX_SECONDS}], got {seconds!r}")
+    _check_positive("--hz", config.hz, MAX_HZ)
+    _check_positive("--max-attempts", config.max_attempts, MAX_ATTEMPTS_LIMIT)
 
 
 def _check_run(config: GenerateConfig, workers: int | None, executor: str) -> int:
