@@ -180,3 +180,14 @@ def test_update_readme_without_markers_is_an_error(tmp_path: Path) -> None:
     readme.write_text("no markers")
     with pytest.raises(ValueError, match="has no results section markers"):
         update_readme(readme, tmp_path)
+
+
+def test_the_table_keeps_the_recipes_column_order(tmp_path: Path) -> None:
+    """The JSON's keys are sorted; the recorded ``columns`` keep the order the recipe wrote."""
+    rows = [Row("a", {"tables' camera": 74.4, "16 m window": 81.4, "ceiling": 79.2},
+                {"tables' camera": 99.2})]
+    js, md = write_results("cols", rows, title="C", config={"scale": "smoke"}, wall_time_s=1.0,
+                           out_dir=tmp_path)
+    assert json.loads(js.read_text())["columns"] == ["tables' camera", "16 m window", "ceiling"]
+    assert ("|  | tables' camera (ours) | tables' camera (paper) | 16 m window (ours) | "
+            "ceiling (ours) |") in md.read_text()

@@ -68,6 +68,7 @@ def write_results(
         "name": name,
         "title": title,
         "rows": [row.__dict__ for row in rows],
+        "columns": _metrics(rows),  # the reading order (the JSON's keys are sorted)
         "config": config,
         "wall_time_s": round(wall_time_s, 2),
         "provenance": provenance(),
@@ -86,7 +87,7 @@ def render(data: dict[str, Any], heading: str = "#") -> str:
     """A results file's markdown: title, table, run line (scale, seeds, wall time), notes, the
     SR columns' meaning (RL tables) and its provenance."""
     rows = [Row(**r) for r in data["rows"]]
-    lines = [f"{heading} {data['title']}", "", table(rows), "", run_line(data)]
+    lines = [f"{heading} {data['title']}", "", table(rows, data.get("columns")), "", run_line(data)]
     if data.get("notes"):
         lines += ["", data["notes"]]
     if any(m in SR_COLUMNS for m in _metrics(rows)):
@@ -95,13 +96,13 @@ def render(data: dict[str, Any], heading: str = "#") -> str:
     return "\n".join(lines) + "\n"
 
 
-def table(rows: Sequence[Row]) -> str:
+def table(rows: Sequence[Row], columns: Sequence[str] | None = None) -> str:
     """The table: per metric ``(ours)`` and, when the paper reports it for some row, ``(paper)``.
 
     An RL table (one with SR) always shows all ``SR_COLUMNS`` first, '-' where a value is missing.
     A column is in percent (one decimal) when any of its values exceeds 1, else three decimals.
     """
-    metrics = _metrics(rows)
+    metrics = _metrics(rows, columns)
     cols: list[tuple[str, str]] = []
     for m in metrics:
         cols.append((m, "ours"))
@@ -116,8 +117,10 @@ def table(rows: Sequence[Row]) -> str:
     return markdown_table(header, body)
 
 
-def _metrics(rows: Sequence[Row]) -> list[str]:
-    found: list[str] = []
+def _metrics(rows: Sequence[Row], columns: Sequence[str] | None = None) -> list[str]:
+    """The metrics in reading order: ``columns`` (a results file's recorded order) first, then
+    the rest in the order the rows name them; the SR columns lead an RL table."""
+    found: list[str] = [m for m in columns or () if any(m in r.ours or m in r.paper for r in rows)]
     for row in rows:
         for m in [*row.ours, *row.paper]:
             if m not in found:
