@@ -13,13 +13,22 @@ from typing import TYPE_CHECKING
 from goalrl.study.catalog import PER_GROUP
 
 if TYPE_CHECKING:
+    import uvicorn
+    from starlette.types import ASGIApp
+
     from goalrl.study.catalog import Catalog
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("study", help="human rating study: serve the page, report the results")
     study_sub = p.add_subparsers(dest="study_command", metavar="ACTION", required=True)
-    serve = study_sub.add_parser("serve", help="serve the rating page and record ratings")
+    serve = study_sub.add_parser(
+        "serve", help="serve the rating page and record ratings",
+        description="Serve the rating page and record ratings. Connections: a request's line and "
+                    f"headers must arrive within {HEADER_TIMEOUT_S:g} s of connecting or of the "
+                    "previous response, or the connection is closed; a body must end within "
+                    f"{BODY_TIMEOUT_S:g} s of its headers (408); an idle kept-alive connection is "
+                    f"closed after {KEEP_ALIVE_S:g} s; headers are capped at {HEADER_BYTES} bytes.")
     serve.add_argument("--data", required=True, type=Path, help="dataset folder (test split)")
     serve.add_argument("--db", required=True, type=Path, help="SQLite file for the ratings")
     serve.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
@@ -67,11 +76,7 @@ def run_serve(args: argparse.Namespace) -> int:
               f"groups; ratings -> {args.db}")
         print(f"goalrl study: answering Host {', '.join(hosts)}")
         print(f"goalrl study: open http://{url_host(args.host)}:{args.port}/ (Ctrl+C to stop)")
-        # an idle kept-alive connection is closed after KEEP_ALIVE_S, headers are capped at
-        # HEADER_BYTES; a body must end within guard.BODY_TIMEOUT_S (uvicorn has no header timeout)
-        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S,
-                                h11_max_incomplete_event_size=HEADER_BYTES)
-        uvicorn.Server(config).run(sockets=[sock])
+        uvicorn.Server(server_config(app)).run(sockets=[sock])
     finally:
         sock.close()
     return 0
@@ -80,6 +85,22 @@ def run_serve(args: argparse.Namespace) -> int:
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")
 KEEP_ALIVE_S = 5  # uvicorn's default, said here
 HEADER_BYTES = 16 * 1024  # h11's default cap on a request's headers, said here
+HEADER_TIMEOUT_S = 10.0  # s from connecting, or from the last response, to a request's full headers
+BODY_TIMEOUT_S = 10.0  # goalrl.study.guard.BODY_TIMEOUT_S, said here (a test checks they agree)
+
+
+def server_config(app: ASGIApp, *, header_timeout: float = HEADER_TIMEOUT_S) -> uvicorn.Config:
+    """The uvicorn settings of ``goalrl study serve``: an idle kept-alive connection is closed after
+    KEEP_ALIVE_S; headers are capped at HEADER_BYTES and must be complete within
+    ``header_timeout`` of connecting or of the previous response (``goalrl.study.connection``; the
+    body's own timeout is the guard's); no WebSocket upgrades (the study has none)."""
+    import uvicorn
+
+    from goalrl.study.connection import header_timeout_protocol
+
+    return uvicorn.Config(app, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S,
+                          h11_max_incomplete_event_size=HEADER_BYTES, ws="none",
+                          http=header_timeout_protocol(header_timeout))
 
 
 def check_allow_hosts(entries: list[str]) -> None:
