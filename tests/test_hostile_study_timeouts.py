@@ -168,4 +168,4 @@ def test_serve_help_states_the_timeouts(capsys: pytest.CaptureFixture[str]) -> N
     assert (f"headers must arrive within {HEADER_TIMEOUT_S:g} s of connecting or of the previous "
             "response, or the connection is closed") in text
     assert f"a body must end within {BODY_TIMEOUT_S:g} s of its headers (408)" in text
-    assert BODY_TIMEOUT_S == guard.BODY_TIMEOUT_S
+    assert BODY_TIMEOUT_S == guard.BODY_TIMEOUT_S  # one constant (goalrl.study.limits)

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from goalrl.study.catalog import PER_GROUP
+from goalrl.study.limits import BODY_TIMEOUT_S, HEADER_BYTES, HEADER_TIMEOUT_S, KEEP_ALIVE_S
 
 if TYPE_CHECKING:
     import uvicorn
@@ -83,10 +84,6 @@ def run_serve(args: argparse.Namespace) -> int:
 
 
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")
-KEEP_ALIVE_S = 5  # uvicorn's default, said here
-HEADER_BYTES = 16 * 1024  # h11's default cap on a request's headers, said here
-HEADER_TIMEOUT_S = 10.0  # s from connecting, or from the last response, to a request's full headers
-BODY_TIMEOUT_S = 10.0  # goalrl.study.guard.BODY_TIMEOUT_S, said here (a test checks they agree)
 
 
 def server_config(app: ASGIApp, *, header_timeout: float = HEADER_TIMEOUT_S) -> uvicorn.Config:

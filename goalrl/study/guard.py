@@ -29,10 +29,11 @@ from starlette.datastructures import Headers
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from goalrl.study.limits import BODY_TIMEOUT_S
+
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]")
 JSON_TYPE = "application/json"
-BODY_TIMEOUT_S = 10.0  # s from the headers to the end of a body (at most 4 KB: a trickle is refused)
 _DNS_NAME = re.compile(r"(?!-)[a-z0-9_-]{1,63}(?<!-)(\.(?!-)[a-z0-9_-]{1,63}(?<!-))*\.?")
 
 Authority = tuple[str, int | None]
