@@ -17,7 +17,6 @@ frames; ``goalrl replay`` reads it back).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import json
@@ -36,32 +35,29 @@ import numpy as np
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.policy import load_policy
 from goalrl.agents.trainer import params_sha256
+from goalrl.core.paper import STACKING_BLOCKS, gdqn_sr
 from goalrl.core.results import Row, write_results
 from goalrl.core.threads import set_threads
 from goalrl.envs import make_env
+from goalrl.envs.registry import REWARDS
+from goalrl.envs.rollouts import Policy, first_outcomes
 from goalrl.experiments.cells import run_cells
 from goalrl.experiments.parser import recipe_parser
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
 from goalrl.experiments.runs import (
     RunCell,
+    Variant,
     fingerprint_cut,
     finished_cell,
     note_run_code,
     summarize_run,
     train_cell,
 )
-from goalrl.robot.episode import (
-    Policy,
-    RobotEpisode,
-    first_disturbance,
-    first_outcomes,
-    run_robot_episode,
-)
+from goalrl.robot.episode import RobotEpisode, first_disturbance, run_robot_episode
 from goalrl.robot.recording import read_robot_recording, record_robot
 
 NAME = "baxter_target_stacking"
 BACKENDS = ("grid", "pymunk", "pybullet")
-PAPER_GDQN_SR = {2: 0.72, 3: 0.67, 4: 0.17}  # the paper's GDQN (sparse reward), env only
-REWARD_NAMES = {"placement": "PL", "distance": "DT", "overlap": "OR", "sparse": ""}
 # scale -> (training steps per block count, env episodes per backend, Baxter episodes)
 SCALES: dict[str, tuple[dict[int, int], int, int]] = {
     "smoke": ({2: 1_000, 3: 1_000, 4: 1_000}, 8, 1),
@@ -89,13 +85,18 @@ def config_for(scale: str, blocks: int, seed: int, reward: str = "placement",
     return cfg
 
 
-def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Path]:
+def given_runs(args: RecipeArgs, blocks: Sequence[int]) -> dict[int, Path]:
+    """The run folders given with ``--run-N`` (none under ``--fingerprint``)."""
+    if args.fingerprint:
+        return {}
+    return {n: Path(getattr(args, f"run_{n}")) for n in blocks if getattr(args, f"run_{n}")}
+
+
+def policy_runs(args: RecipeArgs, blocks: Sequence[int]) -> dict[int, Path]:
     """The run folder of each block count's policy: given (``--run-N``), finished, or trained
     now (the missing ones as cells: ``--workers`` processes or ``--executor ray`` tasks).
     ``--fingerprint``: all of them trained now, none given or reused."""
-    fp = args.fingerprint
-    given = {} if fp else {n: Path(getattr(args, f"run_{n}")) for n in blocks
-                           if getattr(args, f"run_{n}")}
+    fp, given = args.fingerprint, given_runs(args, blocks)
     cells = {n: RunCell(config_for(args.scale, n, args.seed, args.reward, fp),
                         _run_folder(args, n), fingerprint=fp)
              for n in blocks if n not in given}
@@ -110,11 +111,10 @@ def policy_runs(args: argparse.Namespace, blocks: Sequence[int]) -> dict[int, Pa
 
 def variant(reward: str) -> str:
     """``GDQN+PL`` for the placement reward, ``GDQN`` for sparse, and so on."""
-    short = REWARD_NAMES.get(reward, reward)
-    return f"GDQN+{short}" if short else "GDQN"
+    return Variant("gdqn", reward).name.upper()
 
 
-def _run_folder(args: argparse.Namespace, blocks: int) -> Path:
+def _run_folder(args: RecipeArgs, blocks: int) -> Path:
     sub = variant(args.reward).lower().replace("+", "_") + f"_{blocks}b"
     if args.fingerprint:
         return args.runs / FINGERPRINT_FOLDER / args.scale / sub
@@ -250,9 +250,26 @@ def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
           f"{rows.get('robot/camera', 0)} frames); watch with `rerun {path}`")
 
 
-def notes_for(extra: dict[str, Any], scale: str, reward: str) -> str:
-    paper = ", ".join(f"{n} blocks {sr}" for n, sr in PAPER_GDQN_SR.items())
-    lines = [f"Scale {scale}; policies {variant(reward)} ({reward} reward). Training-run rows: "
+def policy_note(blocks: int, run: str, given: bool) -> str:
+    """Where the ``blocks``-block policy comes from: the run given with ``--run-N`` or trained
+    here, and what its results.json says it is (agent, reward, Q network, steps)."""
+    path = Path(run) / "results.json"
+    cfg = (json.loads(path.read_text()).get("config") or {}) if path.is_file() else {}
+    what = (f": {str(cfg.get('agent')).upper()} with the {cfg.get('reward')} reward, a Q network "
+            f"of 2 x {cfg.get('hidden')} hidden units, {cfg.get('steps')} training steps"
+            if cfg else "")
+    source = (f"the run given with --run-{blocks}" if given
+              else "the run this recipe trains (reused once finished)")
+    return f"{blocks} blocks: the policy of {source} ({run}{what})."
+
+
+def notes_for(extra: dict[str, Any], scale: str, reward: str, sources: Sequence[str]) -> str:
+    """The notes: what the rows are, where each policy comes from (``sources``), and per block
+    count how the backends and Baxter agreed."""
+    paper = ", ".join(f"{n} blocks {gdqn_sr(n)}" for n in STACKING_BLOCKS)
+    lines = [f"Scale {scale}; a policy this recipe trains (no --run-N) is {variant(reward)} "
+             f"({reward} reward). "
+             f"{' '.join(sources)} Training-run rows: "
              "the test epochs of the policy's own training "
              "run (one seed, so no spread); the policy rolled below is its best epoch's. Other "
              "rows: SR ± binomial standard error. Env rows: first episode of each of K "
@@ -284,23 +301,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--run-2", default=None, help="finished 2-block run folder (policy_best.pt)")
     p.add_argument("--run-3", default=None, help="finished 3-block run folder (policy_best.pt)")
     p.add_argument("--run-4", default=None, help="finished 4-block run folder (policy_best.pt)")
-    p.add_argument("--reward", default="placement", choices=sorted(REWARD_NAMES),
+    p.add_argument("--reward", default="placement", choices=REWARDS.names(),
                    help="reward of the GDQN policies trained here (placement = GDQN+PL, ours)")
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
-    args = p.parse_args(argv)
+    args = parse_recipe(p, argv)
     set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
     if args.fingerprint:  # a replay's own folder, emptied first; its recording goes there too
         shutil.rmtree(args.runs / FINGERPRINT_FOLDER, ignore_errors=True)
         episodes, robot_eps = FINGERPRINT_EPISODES, FINGERPRINT_ROBOT_EPISODES
-        args.record = str(args.runs / FINGERPRINT_FOLDER / "episode.rrd")
+        args = args.replace(record=str(args.runs / FINGERPRINT_FOLDER / "episode.rrd"))
     rows, extra, robot = [], {}, {}
     blocks = [int(b) for b in args.blocks.split(",")]
     if unknown := [b for b in blocks if b not in SCALES[args.scale][0]]:
         p.error(f"--blocks {args.blocks}: no policy steps for {unknown} blocks; choose from "
                 f"{', '.join(map(str, SCALES[args.scale][0]))}")
     runs = {n: str(run) for n, run in policy_runs(args, blocks).items()}
+    given = given_runs(args, blocks)
     for n in blocks:
         policy = load_policy(runs[n])
         outcomes = env_rates(policy, n, episodes, args.seed)
@@ -319,10 +337,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_results(NAME, rows, title="Target stacking: env backends vs Baxter-executed (SR)",
                   config={"scale": args.scale, "seed": args.seed, "runs": runs,
                           "reward": args.reward, "env_episodes": episodes,
-                          "robot_episodes": robot_eps,
-                          **({"fingerprint": True} if args.fingerprint else {})},
+                          "robot_episodes": robot_eps, **args.marks()},
                   wall_time_s=time.perf_counter() - start,
-                  notes=notes_for(extra, args.scale, args.reward),
+                  notes=notes_for(extra, args.scale, args.reward,
+                                  [policy_note(n, runs[n], n in given) for n in blocks]),
                   out_dir=args.results, extra=extra)
     return 0
 

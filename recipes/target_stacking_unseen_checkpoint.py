@@ -1,14 +1,18 @@
 """Recipe (ours, beyond the paper): which checkpoint of a run to test on unseen structures.
 
 The unseen and arch recipes test each run's best-epoch policy, the paper's choice: the test epoch
-with the highest SR. A test epoch is T = 1000 env steps over 64 envs (about 15 steps each), and
-its SR counts only the episodes that end inside it (``goalrl.agents.epochs``). An episode that
-loops until the time limit (n_blocks x (H + W) steps) never ends inside one, so the best epoch is
-picked by a metric that cannot see the greedy policy's commonest failure, and its maximum over
-100 noisy epochs reads higher than the policy builds. Here every run of the arch recipe's cells
-(the same runs folder and configs; nothing is retrained when they have finished) is tested with
-both its checkpoints, ``best`` and ``final`` (the last epoch), and one is picked per run by SR on
-a validation draw of train structures (seed ``VALIDATION_SEED``; ties keep ``best``). Held-out
+with the highest SR. A test epoch is T = 1000 env steps over ``max(1, min(n_envs, T // (4 x
+limit)))`` envs (``goalrl.agents.trainer.test_env_count``; the time limit is n_blocks x (H + W)
+steps, so 4 envs of 250 steps at 3 blocks, 3 of about 333 at 4), and its SR counts the episodes
+that end inside it (``goalrl.agents.epochs``). An episode that loops until the time limit counts
+as a failure there, but it takes a whole time limit of its env's steps, where a built structure
+takes a few: a looping policy finishes few episodes, so time-outs are a small share of the
+epoch's episodes and the best epoch is picked by a metric that underweights the greedy policy's
+commonest failure; its maximum over 100 noisy epochs reads higher than the policy builds. Here
+every run of the arch recipe's cells (the same runs folder and configs:
+``goalrl.experiments.unseen``; nothing is retrained when they have finished) is tested with both
+its checkpoints, ``best`` and ``final`` (the last epoch), and one is picked per run by SR on a
+validation draw of train structures (seed ``VALIDATION_SEED``; ties keep ``best``). Held-out
 structures never take part in the choice. One extra column (ours, an evaluation aid) wraps the
 picked policy in ``goalrl.agents.loop_guard.LoopGuard``, which breaks the greedy policy's cycles.
 
@@ -19,23 +23,27 @@ picked policy in ``goalrl.agents.loop_guard.LoopGuard``, which breaks the greedy
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # recipes are scripts, not a package
-
-import target_stacking_unseen_arch as arch  # noqa: E402
-
-from goalrl.core.results import Row, write_results  # noqa: E402
-from goalrl.core.threads import set_threads  # noqa: E402
-from goalrl.experiments.evaluate import FINGERPRINT_EPISODES, Evaluation, evaluate_checkpoint  # noqa: E402
-from goalrl.experiments.parser import recipe_parser  # noqa: E402
-from goalrl.experiments.runs import fingerprint_cut, fingerprint_runs, run_dir, run_grid  # noqa: E402
+from goalrl.agents.evaluate import Evaluation, evaluate_checkpoint
+from goalrl.core.results import Row
+from goalrl.experiments.recipe_args import parse_recipe
+from goalrl.experiments.runs import write_sweep
+from goalrl.experiments.unseen import (
+    ARCH_VARIANTS,
+    EVAL_SEED,
+    SCALES,
+    arch_config_for,
+    episodes_of,
+    label_of,
+    unseen_parser,
+    unseen_sweep,
+)
 
 NAME = "target_stacking_unseen_checkpoint"
-unseen = arch.unseen
+ARCH = "target_stacking_unseen_arch"  # the recipe whose cells (and runs) are tested here
 VALIDATION_SEED = 20_000  # train-split episodes that pick the checkpoint (EVAL_SEED's are reported)
 
 
@@ -59,9 +67,9 @@ def evaluate_run(run: Path, episodes: int) -> RunTest:
 
     val = {w: ev("train", w, VALIDATION_SEED).success_rate for w in ("best", "final")}
     picked = "final" if val["final"] > val["best"] else "best"
-    held = {w: ev("test", w, unseen.EVAL_SEED) for w in ("best", "final")}
-    held["guarded"] = ev("test", picked, unseen.EVAL_SEED, guard=True)
-    return RunTest(val, held, ev("train", picked, unseen.EVAL_SEED).success_rate, picked)
+    held = {w: ev("test", w, EVAL_SEED) for w in ("best", "final")}
+    held["guarded"] = ev("test", picked, EVAL_SEED, guard=True)
+    return RunTest(val, held, ev("train", picked, EVAL_SEED).success_rate, picked)
 
 
 def cell_row(label: str, tests: list[RunTest]) -> Row:
@@ -82,65 +90,48 @@ def cell_row(label: str, tests: list[RunTest]) -> Row:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = recipe_parser(__doc__.splitlines()[0], scales=tuple(unseen.SCALES))
-    p.add_argument("--blocks", default="3,4", help="comma-separated block counts (2, 3, 4)")
-    p.add_argument("--variants", default=",".join(arch.VARIANTS),
-                   help=f"comma-separated variants of {arch.NAME}")
-    args = p.parse_args(argv)
-    set_threads(1)
-    cells = [(int(n), v) for n in args.blocks.split(",") for v in args.variants.split(",")]
-    unknown = sorted({v for _, v in cells} - set(arch.VARIANTS)) + [str(n) for n, _ in cells
-                                                                   if n not in (2, 3, 4)]
-    if unknown:
-        p.error(f"unknown variant or block count: {', '.join(dict.fromkeys(unknown))}")
-    start, episodes, seeds = time.perf_counter(), unseen.SCALES[args.scale][1], list(range(args.seeds))
-    episodes = FINGERPRINT_EPISODES if args.fingerprint else episodes
-    root = Path(args.runs) / f"{unseen.NAME}_{args.scale}"  # the runs of the unseen and arch recipes
-    configs = {f"{n} blocks {v}": arch.config_for(args.scale, v, n) for n, v in cells}
-    if args.fingerprint:  # trains its own tiny runs, --reuse-only or not
-        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
-    summaries = run_grid(configs, seeds, root, workers=args.workers, executor=args.executor,
-                         progress=not args.no_progress, reuse_only=args.reuse_only,
-                         fingerprint=args.fingerprint)
-    rows, missing = [], []
+    p = unseen_parser(__doc__.splitlines()[0], ARCH_VARIANTS, seeds=None, what=f"variants of {ARCH}")
+    args = parse_recipe(p, argv)
+    episodes = episodes_of(args)
+    # the runs of the unseen and arch recipes; --fingerprint trains its own tiny runs
+    sweep, blocks, variants = unseen_sweep(args, ARCH_VARIANTS, NAME, arch_config_for)
+    cells = [(n, v) for n in blocks for v in variants]
+    rows = []
     for n, v in cells:
-        label = f"{n} blocks {v}"
-        if summaries[label] is None:
-            missing.append(label)
+        if sweep.summaries[label_of(n, v)] is None:
             continue
         rows.append(cell_row(f"{n} blocks {v.upper()}",
-                             [evaluate_run(run_dir(root, label, k), episodes) for k in seeds]))
-        print(f"{label}: held-out SR best {rows[-1].ours['held-out SR, best epoch']:.3f}, final "
-              f"{rows[-1].ours['held-out SR, final']:.3f}, picked {rows[-1].ours['held-out SR, picked']:.3f}")
-    write_results(NAME, rows, title="Target stacking on unseen structures: best-epoch vs final "
-                  "checkpoint (ours): SR",
-                  config={"scale": args.scale, "seeds": seeds, "cells": [list(c) for c in cells],
-                          "episodes": episodes, "eval_seed": unseen.EVAL_SEED,
-                          "validation_seed": VALIDATION_SEED,
-                          **({"fingerprint": True} if args.fingerprint else {})},
-                  wall_time_s=time.perf_counter() - start, notes=_notes(args.scale, missing),
-                  out_dir=args.results, extra=fingerprint_runs(summaries) if args.fingerprint else None)
+                             [evaluate_run(run, episodes) for run in sweep.run_dirs(label_of(n, v))]))
+        print(f"{label_of(n, v)}: held-out SR best {rows[-1].ours['held-out SR, best epoch']:.3f}, "
+              f"final {rows[-1].ours['held-out SR, final']:.3f}, picked "
+              f"{rows[-1].ours['held-out SR, picked']:.3f}")
+    write_sweep(args, sweep, NAME, rows, title="Target stacking on unseen structures: best-epoch vs "
+                "final checkpoint (ours): SR",
+                config={"cells": [list(c) for c in cells], "episodes": episodes,
+                        "eval_seed": EVAL_SEED, "validation_seed": VALIDATION_SEED},
+                notes=_notes(args.scale, episodes))
     return 0
 
 
-def _notes(scale: str, missing: list[str]) -> str:
-    steps, episodes = unseen.SCALES[scale]
-    text = (f"Scale {scale}: the runs of recipes/{arch.NAME}.py ({steps} training steps each, "
-            "GDQN+PL on the train structures; reused when finished, so the wall time is mostly "
-            "the tests). Each run has two checkpoints: 'best epoch' (the test epoch with the "
-            "highest SR, the paper's choice) and 'final' (the last epoch). 'picked': the one with "
-            f"the higher SR on {episodes} validation episodes of train structures (seed "
-            f"{VALIDATION_SEED}; ties keep best epoch); held-out structures play no part in it. "
-            f"'held-out SR' / 'train SR': the first episode of each of {episodes} envs of that "
-            f"split (seed {unseen.EVAL_SEED}, as in the unseen and arch recipes), rolled greedily. "
-            "'held-out time-outs': the share of held-out episodes that hit the time limit (the "
-            "greedy policy loops), which a test epoch of the training run cannot count. '+ loop "
-            "guard' (ours, an evaluation aid): the picked policy wrapped in "
-            "goalrl.agents.loop_guard.LoopGuard, which never repeats an action from an "
+def _notes(scale: str, episodes: int) -> str:
+    return (f"Scale {scale}: the runs of recipes/{ARCH}.py ({SCALES[scale][0]} training steps "
+            "each, GDQN+PL on the train structures; reused when finished). Each run has two "
+            "checkpoints: 'best epoch' (the test epoch with the highest SR, the paper's choice) and "
+            "'final' (the last epoch). 'picked': the one with the higher SR on "
+            f"{episodes} validation episodes of train structures (seed {VALIDATION_SEED}; ties "
+            "keep best epoch); held-out structures play no part in it. 'held-out SR' / 'train "
+            f"SR': the first episode of each of {episodes} envs of that split (seed {EVAL_SEED}, "
+            "as in the unseen and arch recipes), rolled greedily. 'held-out time-outs': the share "
+            "of held-out episodes that hit the time limit (the greedy policy loops). A test epoch "
+            "of the training run counts a time-out as a failure too, but it runs "
+            "max(1, min(n_envs, T // (4 x limit))) envs (T = 1000 steps; 4 envs at 3 blocks, 3 "
+            "at 4) and a looping episode uses a whole time limit of its env's steps, so time-outs "
+            "are a small share of its episodes; here each env's first episode counts once, "
+            "however it ends. '+ loop guard' (ours, an evaluation aid): the picked policy wrapped "
+            "in goalrl.agents.loop_guard.LoopGuard, which never repeats an action from an "
             "observation it already took it from in the episode (a certain cycle in this "
             "deterministic env); every other column is the plain greedy policy. The paper has no "
             "such experiment.")
-    return text + (f" Not run yet: {', '.join(missing)}." if missing else "")
 
 
 if __name__ == "__main__":

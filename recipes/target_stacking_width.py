@@ -15,21 +15,18 @@ numbers again (runs are deterministic). Paper scale writes results/target_stacki
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Sequence
 from dataclasses import replace
-from pathlib import Path
 
 from goalrl.agents.config import TrainConfig
-from goalrl.core.results import Row, write_results
-from goalrl.core.threads import set_threads
+from goalrl.core.paper import MLP_WIDTH, STACKING_BLOCKS
 from goalrl.experiments.parser import recipe_parser
-from goalrl.experiments.runs import SeedSummary, fingerprint_cut, run_grid
+from goalrl.experiments.recipe_args import parse_recipe
+from goalrl.experiments.runs import SeedSummary, ceiling_row, run_sweep, stacking_row, write_sweep
 
 NAME = "target_stacking_width"
 STEPS = {"smoke": 1_000, "paper": 1_000_000}
 JUDGE = "pybullet"  # the backend of the test epochs, as in the paper-scale table
-PAPER_WIDTH = 64  # the paper's MLP: 2 hidden layers of 64 ReLU units
 
 
 def config_for(scale: str, blocks: int, hidden: int) -> TrainConfig:
@@ -42,14 +39,8 @@ def config_for(scale: str, blocks: int, hidden: int) -> TrainConfig:
 
 
 def label_of(hidden: int) -> str:
-    return "GDQN+PL (2 x 64, the paper's MLP)" if hidden == PAPER_WIDTH else f"GDQN+PL+W{hidden} (2 x {hidden})"
-
-
-def width_row(blocks: int, hidden: int, s: SeedSummary) -> Row:
-    sr, spread = s.sr_metrics()
-    if len(s.runs) > 1:
-        spread = {**spread, "OR": s.overlap_ratio_std or 0.0}
-    return Row(f"{blocks} blocks {label_of(hidden)}", {**sr, "OR": s.overlap_ratio}, {}, spread)
+    """The row's variant: the paper's MLP, or ours with +W<hidden>."""
+    return "GDQN+PL (2 x 64, the paper's MLP)" if hidden == MLP_WIDTH else f"GDQN+PL+W{hidden} (2 x {hidden})"
 
 
 def agreement(summaries: Sequence[SeedSummary]) -> tuple[int, int]:
@@ -62,44 +53,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = recipe_parser(__doc__.splitlines()[0], scales=tuple(STEPS))
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--widths", default="64,256", help="comma-separated hidden widths of the Q network")
-    args = p.parse_args(argv)
-    set_threads(1)
+    args = parse_recipe(p, argv)
     blocks, widths = [int(b) for b in args.blocks.split(",")], [int(w) for w in args.widths.split(",")]
-    if bad := [str(b) for b in blocks if b not in (2, 3, 4)] + [str(w) for w in widths if w < 1]:
+    if bad := [str(b) for b in blocks if b not in STACKING_BLOCKS] + [str(w) for w in widths if w < 1]:
         p.error(f"unknown block count or width: {', '.join(bad)}")
-    from goalrl.envs.ceiling import goal_free_ceiling
-    from goalrl.envs.targets import target_pool
-
-    start, seeds = time.perf_counter(), list(range(args.seeds))
-    configs = {f"{n} blocks w{w}": config_for(args.scale, n, w) for n in blocks for w in widths}
-    if args.fingerprint:
-        configs = {label: fingerprint_cut(cfg) for label, cfg in configs.items()}
-    summaries = run_grid(configs, seeds, Path(args.runs) / f"{NAME}_{args.scale}", workers=args.workers,
-                         executor=args.executor, progress=not args.no_progress, reuse_only=args.reuse_only,
-                         fingerprint=args.fingerprint)
-    rows, cells, missing = [], {}, []
+    sweep = run_sweep(args, {f"{n} blocks w{w}": config_for(args.scale, n, w)
+                             for n in blocks for w in widths}, args.runs / f"{NAME}_{args.scale}")
+    rows, cells = [], {}
     for n in blocks:
-        rows.append(Row(f"{n} blocks goal-free ceiling", {"SR": goal_free_ceiling(target_pool(n))}))
+        rows.append(ceiling_row(n))
         for w in widths:
-            if (s := summaries[f"{n} blocks w{w}"]) is None:
-                missing.append(f"{n} blocks w{w}")
+            if (s := sweep.summaries[f"{n} blocks w{w}"]) is None:
                 continue
-            rows.append(width_row(n, w, s))
-            cells[f"{n} w{w}"] = {"config": configs[f"{n} blocks w{w}"].resolved().to_dict(), "runs": s.runs}
+            rows.append(stacking_row(f"{n} blocks {label_of(w)}", s))  # ours: no paper number
+            cells[f"{n} w{w}"] = sweep.cell(f"{n} blocks w{w}")
             print(f"{n} blocks 2 x {w}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f}, "
                   f"last-10 {s.last_success_rate:.3f}")
-    same, judged = agreement([s for s in summaries.values() if s is not None])
-    write_results(NAME, rows, title="Target stacking, paper scale: Q-network width (ours), SR and OR",
-                  config={"scale": args.scale, "seeds": seeds, "blocks": blocks, "widths": widths,
-                          "steps": STEPS[args.scale], "judge": JUDGE,
-                          **({"fingerprint": True} if args.fingerprint else {})},
-                  wall_time_s=time.perf_counter() - start, out_dir=args.results, extra={"cells": cells},
-                  notes=_notes(args.scale, len(seeds), same, judged, missing))
+    same, judged = agreement([s for s in sweep.summaries.values() if s is not None])
+    write_sweep(args, sweep, NAME, rows,
+                title="Target stacking, paper scale: Q-network width (ours), SR and OR",
+                config={"blocks": blocks, "widths": widths, "steps": STEPS[args.scale], "judge": JUDGE},
+                notes=_notes(args.scale, len(sweep.seeds), same, judged),
+                extra={"cells": cells})
     return 0
 
 
-def _notes(scale: str, seeds: int, same: int, judged: int, missing: list[str]) -> str:
-    text = (f"Scale {scale} ({STEPS[scale]} training steps per run), {seeds} seeds; GDQN+PL (ours: the "
+def _notes(scale: str, seeds: int, same: int, judged: int) -> str:
+    return (f"Scale {scale} ({STEPS[scale]} training steps per run), {seeds} seeds; GDQN+PL (ours: the "
             "placement reward) on the v1 pools, trained on grid, test epochs judged by "
             f"{JUDGE}; every setting but the Q network's hidden width is the "
             "paper-scale table's (recipes/target_stacking.py --scale paper), so its 2 x 64 rows "
@@ -108,7 +88,6 @@ def _notes(scale: str, seeds: int, same: int, judged: int, missing: list[str]) -
             "reward and no width study: every row is ours. "
             f"Final policies judged by grid and by the judge alike (SR, OR, episodes): {same} of "
             f"{judged} runs.")
-    return text + (f" Not run yet: {', '.join(missing)}." if missing else "")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""goalrl.experiments.evaluate and ``goalrl rl eval``: a run's checkpoint on fresh episodes."""
+"""goalrl.agents.evaluate and ``goalrl rl eval``: a run's checkpoint on fresh episodes."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 
 from goalrl.agents.config import TrainConfig
+from goalrl.agents.evaluate import eval_config, evaluate_checkpoint
 from goalrl.agents.policy import load_policy
 from goalrl.cli import main
 from goalrl.envs import make_env
-from goalrl.experiments.evaluate import eval_config, evaluate_checkpoint
-from goalrl.robot.episode import first_outcomes
+from goalrl.envs.rollouts import first_outcomes
 
 TINY = {"blocks": 2, "steps": 1_000, "epochs": 5, "test_steps": 100, "n_envs": 8,
         "frames_per_batch": 32, "reward": "placement", "logger": "none"}
@@ -64,3 +64,21 @@ def test_cli_prints_and_writes_the_numbers(unseen_run: Path, tmp_path: Path, cap
         "loop guard): success ")
     assert main(["rl", "eval", str(tmp_path / "none")]) == 2
     assert capsys.readouterr().err == f"goalrl: error: no checkpoint at {tmp_path / 'none'}/policy_best.pt\n"
+
+
+def test_evaluating_a_grid_run_leaves_pybullet_unloaded(tmp_path: Path) -> None:
+    """The rollouts live in goalrl.envs (no robot, no engine): ``goalrl rl eval`` of a run on the
+    grid backend loads no pybullet (a fresh interpreter: this one has imported it)."""
+    import subprocess
+    import sys
+
+    from goalrl.agents.trainer import train
+
+    run = tmp_path / "grid"
+    train(TrainConfig(env="stacking", **TINY), run, progress=False)
+    code = ("import sys\nfrom goalrl.agents.evaluate import evaluate_checkpoint\n"
+            f"ev = evaluate_checkpoint({str(run)!r}, episodes=4, seed=3)\n"
+            "print(len(ev.outcomes), 'pybullet' in sys.modules, 'goalrl.robot' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["4", "False", "False"]

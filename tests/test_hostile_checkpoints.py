@@ -10,12 +10,12 @@ import pytest
 import torch
 from test_study import make_study
 
+from goalrl.agents.evaluate import checkpoint_config
 from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.policy import load_policy, save_checkpoint
 from goalrl.cli import main
 from goalrl.core.checkpoints import CheckpointError, load_checkpoint, plain
 from goalrl.core.folders import write_marker
-from goalrl.experiments.evaluate import checkpoint_config
 from goalrl.vision.predict import load_model
 from goalrl.vision.train import TrainConfig, save_run
 

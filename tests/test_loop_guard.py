@@ -9,8 +9,8 @@ from torchrl.modules import QValueActor
 
 from goalrl.agents.loop_guard import LoopGuard, _untried_best
 from goalrl.envs import make_env
+from goalrl.envs.rollouts import first_outcomes
 from goalrl.envs.stacking import DOWN, LEFT, RIGHT
-from goalrl.robot.episode import first_outcomes
 
 
 def _oscillating_actor() -> QValueActor:

@@ -6,15 +6,25 @@ import dataclasses
 import json
 from pathlib import Path
 
+from goalrl.experiments.unseen import VARIANTS, arch_config_for, config_for
 
-def test_configs_are_the_unseen_recipes_but_the_arch(load_recipe) -> None:
-    unseen, arch = load_recipe("target_stacking_unseen"), load_recipe("target_stacking_unseen_arch")
+
+def test_configs_are_the_unseen_recipes_but_the_arch() -> None:
     for scale in ("smoke", "default"):
-        assert arch.config_for(scale, "gdqn+pl", 3) == unseen.config_for(scale, "gdqn+pl", 3)
-        assert arch.config_for(scale, "gdqn+pl+w256", 4) == unseen.config_for(scale, "gdqn+pl+w256", 4)
-        cnn = arch.config_for(scale, "gdqn+pl+cnn", 3)
+        assert arch_config_for(scale, "gdqn+pl", 3) == config_for(scale, "gdqn+pl", 3)
+        assert arch_config_for(scale, "gdqn+pl+w256", 4) == config_for(scale, "gdqn+pl+w256", 4)
+        cnn = arch_config_for(scale, "gdqn+pl+cnn", 3)
         assert cnn.arch == "cnn"
-        assert dataclasses.replace(cnn, arch="mlp") == unseen.config_for(scale, "gdqn+pl", 3)
+        assert dataclasses.replace(cnn, arch="mlp") == config_for(scale, "gdqn+pl", 3)
+
+
+def test_the_unseen_variants_are_named_by_their_parts() -> None:
+    assert list(VARIANTS) == ["gdqn+pl", "gdqn+pl+3x", "gdqn+pl+w256", "gdqn+pl+w256+3x", "gdqn+dt",
+                              "gdqn+dt+her", "dqn+pl"]
+    cfg = config_for("default", "gdqn+pl+w256+3x", 4)
+    assert (cfg.agent, cfg.reward, cfg.her, cfg.steps, cfg.hidden) == ("gdqn", "placement", False,
+                                                                       3_000_000, 256)
+    assert config_for("default", "gdqn+dt+her", 3).her and config_for("default", "dqn+pl", 3).agent == "dqn"
 
 
 def test_recipe_smoke_reuses_the_unseen_runs(tmp_path: Path, load_recipe) -> None:
@@ -28,7 +38,7 @@ def test_recipe_smoke_reuses_the_unseen_runs(tmp_path: Path, load_recipe) -> Non
     b = json.loads((tmp_path / "b" / "target_stacking_unseen_arch.json").read_text())
     assert [r["label"] for r in b["rows"]] == ["2 blocks goal-free bound", "2 blocks GDQN+PL"]
     assert b["rows"][1]["ours"] == a["rows"][1]["ours"]
-    assert "Not run yet: 2 blocks gdqn+pl+cnn." in b["notes"]
+    assert "Not run yet (no finished runs for all seeds): 2 blocks gdqn+pl+cnn." in b["notes"]
     assert load_recipe("target_stacking_unseen_arch").main(argv) == 0
     b = json.loads((tmp_path / "b" / "target_stacking_unseen_arch.json").read_text())
     assert [r["label"] for r in b["rows"]] == [
@@ -37,4 +47,4 @@ def test_recipe_smoke_reuses_the_unseen_runs(tmp_path: Path, load_recipe) -> Non
                       / "seed0" / "results.json").read_text())
     assert cnn["config"]["arch"] == "cnn"
     files = b["provenance"]["code"]["files"]
-    assert {"recipes/target_stacking_unseen.py", "recipes/target_stacking_unseen_arch.py"} <= set(files)
+    assert {"goalrl/experiments/unseen.py", "recipes/target_stacking_unseen_arch.py"} <= set(files)

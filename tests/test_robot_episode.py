@@ -10,15 +10,13 @@ import pytest
 import torch
 
 from goalrl.envs import TargetStackingEnv
+from goalrl.envs.rollouts import OUTCOMES, first_outcomes, rollout_policy
 from goalrl.envs.stacking import DOWN
 from goalrl.robot.episode import (
-    OUTCOMES,
     RobotEpisode,
     first_disturbance,
-    first_outcomes,
     plans_of,
     record_episode,
-    rollout_policy,
     run_robot_episode,
 )
 from goalrl.robot.recording import read_robot_recording

@@ -101,7 +101,7 @@ def train_command(args: argparse.Namespace) -> int:
 
 
 def _add_eval(rl_sub: Any) -> None:
-    from goalrl.experiments.evaluate import (  # torch-free at import
+    from goalrl.agents.evaluate import (  # torch-free at import
         DEFAULT_SEED,
         MAX_EPISODES,
         SPLITS,
@@ -128,9 +128,9 @@ def eval_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl eval``: SR and the outcome counts of the first episode per env."""
     import json
 
+    from goalrl.agents.evaluate import MAX_EPISODES, evaluate_checkpoint
     from goalrl.core.io import atomic_write_text
     from goalrl.core.threads import set_threads
-    from goalrl.experiments.evaluate import MAX_EPISODES, evaluate_checkpoint
 
     if args.episodes > MAX_EPISODES:  # before the checkpoint is read
         raise ValueError(f"--episodes must be <= {MAX_EPISODES} (one env each, rolled as one "

@@ -52,6 +52,9 @@ class RewardSpec:
 
     fn: str | Callable[..., Any] | None
     description: str = ""
+    short: str | None = None
+    """its name in the tables' variants (``PL``: GDQN+PL; ``""``: none, as the sparse reward's
+    GDQN); None: the reward's name"""
 
     @property
     def recomputable(self) -> bool:
@@ -61,16 +64,24 @@ class RewardSpec:
 
 REWARDS: Registry[RewardSpec] = Registry("reward")
 REWARDS.register("sparse", RewardSpec(
-    "goalrl.envs.rewards:sparse_reward", "1 when the next state reproduces the target, else 0"))
+    "goalrl.envs.rewards:sparse_reward", "1 when the next state reproduces the target, else 0",
+    short=""))
 REWARDS.register("overlap", RewardSpec(
     "goalrl.envs.rewards:overlap_reward", "sparse + sign of the change of the overlap ratio (OR); "
-    "0 on a failed step"))
+    "0 on a failed step", short="OR"))
 REWARDS.register("distance", RewardSpec(
     "goalrl.envs.rewards:distance_reward", "sparse - sign of the change of the Manhattan distance (DT); "
-    "0 on a failed step"))
+    "0 on a failed step", short="DT"))
 REWARDS.register("placement", RewardSpec(
     None, "ours: sparse + 1 for a block released wholly inside the target, -1 otherwise (stacking); "
-    "0 on a failed step"))
+    "0 on a failed step", short="PL"))
+
+
+def reward_short(name: str) -> str:
+    """The registered reward ``name``'s short name in the tables (``PL``, ``DT``, ``OR``; ``""``
+    for sparse; the name itself where it registered none)."""
+    short = REWARDS.get(name).short
+    return name if short is None else short
 
 
 def check_reward_name(name: str) -> str:

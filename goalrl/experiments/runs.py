@@ -1,5 +1,14 @@
-"""Seed sweeps of RL runs for the recipes: cells of (config, seed), reuse of finished runs, and
-the mean and spread over seeds.
+"""The RL recipes' kit: seed sweeps of runs (cells of config and seed), reuse of finished runs,
+the mean and spread over seeds, and the parts every RL recipe shares.
+
+A recipe names its cells as labelled ``TrainConfig`` s and calls ``run_sweep(args, configs,
+folder)``: the configs are cut to the fingerprint's budget under ``--fingerprint``
+(``sweep_configs``), trained (or reused) over seeds ``0..--seeds-1`` with ``--workers``,
+``--executor``, ``--reuse-only`` and the progress bars from its ``RecipeArgs``; the ``Sweep`` it
+returns holds the configs as run (recorded in ``extra.cells``), the summaries, and the wall time
+to report. ``write_sweep`` writes the table (``config``: scale, seeds, the recipe's own keys,
+``args.marks()``). ``Variant`` names a cell's agent, reward, HER, steps and width as the tables
+do (``gdqn+dt+her``, ``gdqn+pl+w256+3x``); ``parse_cells`` reads ``--blocks`` / ``--variants``.
 
 A finished run is reused only when its config equals the new one AND its recorded code is
 unchanged (``goalrl.core.provenance.same_code`` rehashes the files it names); a run written
@@ -11,15 +20,20 @@ from __future__ import annotations
 import dataclasses
 import json
 import statistics
-from collections.abc import Sequence
+import time
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
+from goalrl.core.paper import MLP_WIDTH, STACKING_BLOCKS
 from goalrl.core.provenance import note_code, same_code
-from goalrl.core.results import SR_COLUMNS
+from goalrl.core.results import SR_COLUMNS, Row, write_results
+from goalrl.core.threads import set_threads
+from goalrl.envs.registry import reward_short
 from goalrl.experiments.cells import run_cells
+from goalrl.experiments.recipe_args import RecipeArgs
 
 RUN_KEYS = ("success_rate", "overlap_ratio", "final_success_rate", "best_epoch", "wall_time_s",
             "cpu_time_s", "steps_per_s", "seed", "final_judged",
@@ -184,3 +198,145 @@ def summarize_seeds(label: str, runs: list[dict[str, Any]]) -> SeedSummary:
         last_success_rate=statistics.fmean(last) if len(last) == len(runs) else None,
         last_success_rate_std=statistics.pstdev(last) if len(last) == len(runs) else None,
     )
+
+
+# ----------------------------------------------------------------- the recipes' sweeps
+WALL_TIME_NOTE = ("Wall time: the runs' summed training wall time (also of runs reused from an "
+                  "earlier call, and under --reuse-only) plus this call's time outside training.")
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A recipe's seed sweep after ``run_sweep``: per label its config as run (fingerprint-cut
+    under ``--fingerprint``) and its summary (None: a seed has not finished)."""
+
+    configs: dict[str, TrainConfig]
+    seeds: list[int]
+    root: Path
+    """the runs folder: ``root/<label>/seed<S>``"""
+    summaries: dict[str, SeedSummary | None]
+    started: float
+    """``time.perf_counter()`` when the sweep began"""
+    sweep_s: float
+    """wall time of the sweep itself in this call (training, or looking up finished runs)"""
+    fingerprint: bool = False
+
+    def cell(self, label: str) -> dict[str, Any]:
+        """What ``extra.cells`` records of a finished label: its resolved config and its runs."""
+        summary = self.summaries[label]
+        assert summary is not None, f"{label} has not finished"
+        return {"config": self.configs[label].resolved().to_dict(), "runs": summary.runs}
+
+    def run_dirs(self, label: str) -> list[Path]:
+        """The run folder of each seed of ``label``."""
+        return [run_dir(self.root, label, s) for s in self.seeds]
+
+    def missing(self) -> list[str]:
+        """The labels with an unfinished seed, in sweep order."""
+        return [label for label, s in self.summaries.items() if s is None]
+
+    def wall_time_s(self) -> float:
+        """What the table reports (``WALL_TIME_NOTE``): the finished runs' summed wall time plus
+        this call's time since the sweep began, less the sweep's own (evaluation, tables)."""
+        runs = sum(s.wall_time_s for s in self.summaries.values() if s is not None)
+        return runs + max(0.0, time.perf_counter() - self.started - self.sweep_s)
+
+    def fingerprint_extra(self) -> dict[str, Any] | None:
+        """``fingerprint_runs`` for a ``--fingerprint`` replay of a recipe whose rows show no
+        run; None otherwise."""
+        return fingerprint_runs(self.summaries) if self.fingerprint else None
+
+
+def sweep_configs(args: RecipeArgs, configs: Mapping[str, TrainConfig]) -> dict[str, TrainConfig]:
+    """``configs`` as a sweep runs them: ``fingerprint_cut`` under ``--fingerprint``."""
+    return {label: fingerprint_cut(cfg) if args.fingerprint else cfg for label, cfg in configs.items()}
+
+
+def run_sweep(args: RecipeArgs, configs: Mapping[str, TrainConfig], root: Path) -> Sweep:
+    """``run_grid`` of ``sweep_configs(args, configs)`` over seeds ``0..args.seeds-1`` in
+    ``root``, with the recipe's workers, executor, progress bars, ``--reuse-only`` and
+    ``--fingerprint``; this process keeps one torch thread (``set_threads(1)``: the cells run
+    side by side, and the recipe's evaluations after them)."""
+    set_threads(1)
+    cut, seeds, start = sweep_configs(args, configs), list(range(args.seeds)), time.perf_counter()
+    summaries = run_grid(cut, seeds, root, workers=args.workers, executor=args.executor,
+                         progress=args.progress, reuse_only=args.reuse_only,
+                         fingerprint=args.fingerprint)
+    return Sweep(cut, seeds, Path(root), summaries, start, time.perf_counter() - start,
+                 args.fingerprint)
+
+
+def missing_note(missing: Sequence[str]) -> str:
+    """The notes' sentence naming the cells not in the table ('' when every cell is)."""
+    return f" Not run yet (no finished runs for all seeds): {', '.join(missing)}." if missing else ""
+
+
+def write_sweep(args: RecipeArgs, sweep: Sweep, name: str, rows: Sequence[Row], *, title: str,
+                notes: str, config: Mapping[str, Any] | None = None,
+                extra: dict[str, Any] | None = None) -> None:
+    """``write_results`` of a sweep's table into ``args.results``: ``config`` is the scale, the
+    seeds, the recipe's own ``config`` and ``args.marks()``; the wall time ``sweep.wall_time_s``;
+    ``notes`` followed by ``WALL_TIME_NOTE`` and ``missing_note``; ``extra`` by default
+    ``sweep.fingerprint_extra()`` (for a table whose rows show no run)."""
+    write_results(name, rows, title=title, out_dir=args.results,
+                  config={"scale": args.scale, "seeds": sweep.seeds, **(config or {}), **args.marks()},
+                  wall_time_s=sweep.wall_time_s(),
+                  notes=f"{notes} {WALL_TIME_NOTE}{missing_note(sweep.missing())}",
+                  extra=sweep.fingerprint_extra() if extra is None else extra)
+
+
+def stacking_row(label: str, s: SeedSummary, paper: dict[str, float | None] | None = None) -> Row:
+    """A stacking cell's SR columns and OR, mean ± std over seeds (no spread with one seed),
+    beside ``paper``."""
+    sr, spread = s.sr_metrics()
+    if len(s.runs) > 1:
+        spread = {**spread, "OR": s.overlap_ratio_std or 0.0}
+    return Row(label, {**sr, "OR": s.overlap_ratio}, paper or {}, spread)
+
+
+def ceiling_row(blocks: int) -> Row:
+    """The best SR any goal-free policy can reach on the stacking pool of ``blocks`` blocks
+    (exhaustive: ``goalrl.envs.ceiling``), the first row of a stacking table's block count."""
+    from goalrl.envs.ceiling import goal_free_ceiling
+    from goalrl.envs.targets import target_pool
+
+    return Row(f"{blocks} blocks goal-free ceiling", {"SR": goal_free_ceiling(target_pool(blocks))})
+
+
+# ----------------------------------------------------------------- the cells' names
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """A table's variant of a run: agent, reward, hindsight goals, training steps as a multiple
+    of the scale's, and the Q network's hidden width."""
+
+    agent: str
+    reward: str = "sparse"
+    her: bool = False
+    times: int = 1
+    hidden: int = MLP_WIDTH
+
+    @property
+    def name(self) -> str:
+        """``gdqn+pl``, ``gdqn+dt+her``, ``gdqn+pl+w256+3x``: the agent, the reward's short name
+        (``goalrl.envs.registry.reward_short``; none for sparse), ``+her``, ``+w<hidden>`` off
+        the paper's width and ``+<times>x`` off one."""
+        parts = (self.agent, reward_short(self.reward).lower(), "her" if self.her else "",
+                 f"w{self.hidden}" if self.hidden != MLP_WIDTH else "",
+                 f"{self.times}x" if self.times != 1 else "")
+        return "+".join(p for p in parts if p)
+
+
+def variants(*cells: Variant) -> dict[str, Variant]:
+    """The variants by name, in order."""
+    return {v.name: v for v in cells}
+
+
+def parse_cells(args: RecipeArgs, known: Collection[str], recipe: str) -> tuple[list[int], list[str]]:
+    """``--blocks`` and ``--variants`` (comma-separated) as lists; SystemExit with one line naming
+    the unknown variants and the block counts the paper's tables do not have."""
+    blocks, names = [int(b) for b in args.blocks.split(",")], args.variants.split(",")
+    bad = sorted(set(names) - set(known)) + [str(b) for b in dict.fromkeys(blocks)
+                                             if b not in STACKING_BLOCKS]
+    if bad:
+        raise SystemExit(f"{recipe}: error: unknown variant or block count: {', '.join(bad)}")
+    return blocks, names

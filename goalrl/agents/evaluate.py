@@ -4,7 +4,7 @@
 checkpoint (``goalrl.envs.registry.make_env_from_config``: blocks, backend, pool, time limit),
 with ``episodes`` envs seeded by ``seed``, and rolls the checkpoint's greedy policy (optionally
 wrapped in ``goalrl.agents.loop_guard.LoopGuard``) until every env's first episode has ended
-(``goalrl.robot.episode.first_outcomes``). ``split`` picks the train or held-out structures of
+(``goalrl.envs.rollouts.first_outcomes``). ``split`` picks the train or held-out structures of
 ``stacking-unseen``. This is what ``goalrl rl eval RUN`` prints and what the unseen recipes
 measure; the training run's own test epochs count only the episodes that end inside a step
 budget, so the two can differ (docs/agents.md).
@@ -31,7 +31,7 @@ MAX_EPISODES = 100_000
 
 @dataclass
 class Evaluation:
-    """The first episode's outcome in each env (``goalrl.robot.episode.OUTCOMES``)."""
+    """The first episode's outcome in each env (``goalrl.envs.rollouts.OUTCOMES``)."""
 
     outcomes: list[str]
 
@@ -40,7 +40,7 @@ class Evaluation:
         return self.counts()["success"] / len(self.outcomes)
 
     def counts(self) -> dict[str, int]:
-        from goalrl.robot.episode import OUTCOMES
+        from goalrl.envs.rollouts import OUTCOMES
 
         return {o: self.outcomes.count(o) for o in OUTCOMES}
 
@@ -79,7 +79,7 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
     from goalrl.agents.loop_guard import LoopGuard
     from goalrl.agents.policy import load_policy
     from goalrl.envs.registry import make_env_from_config
-    from goalrl.robot.episode import first_outcomes
+    from goalrl.envs.rollouts import first_outcomes
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
