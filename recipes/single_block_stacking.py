@@ -33,7 +33,6 @@ prediction and by ground truth) and a rerun recording of Baxter placing
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import sys
 import tempfile
@@ -43,17 +42,18 @@ from typing import Any
 
 import numpy as np
 
+from goalrl.core import paper
 from goalrl.core.figures import pyplot, save_png
-from goalrl.core.provenance import note_code
 from goalrl.core.results import Row, write_results
-from goalrl.experiments.cells import run_cells
-from goalrl.experiments.stability_recipes import (
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
     FitCell,
     fingerprint_args,
-    fit_cell,
+    fit_cells,
     model_fingerprint,
     run_folder,
     scale_of,
+    scenes_found,
     stability_parser,
 )
 from goalrl.placement import scenes as sb
@@ -67,18 +67,13 @@ from goalrl.placement.evaluation import (
 )
 from goalrl.placement.windows import SIDE, window_dataset
 from goalrl.robot.recording import record_robot
-from goalrl.towers.layout import index_path, read_index
+from goalrl.towers.layout import index_path
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS
 from goalrl.towers.writer import GenerateConfig, generate
 from goalrl.vision.predict import predict_images
 
 NAME = "single_block_stacking"
 SHORT = {"horizontal": "H", "vertical": "V"}
-# Paper, Table "Results for real world test": per scene (H, V) prediction accuracy (%) and
-# manipulation success (%) with (successful / all ground-truth-stable placements).
-PAPER_PRED = ((66.7, 100.0), (66.7, 60.0), (88.9, 100.0), (77.8, 80.0), (100.0, 40.0), (66.7, 60.0))
-PAPER_MANI = ((80.0, 100.0), (66.7, 100.0), (66.7, 100.0), (66.7, 66.7), (100.0, 25.0), (0.0, 0.0))
-PAPER_OVERALL_PRED = 78.6
 PER_GROUP = {"smoke": 4, "default": 400, "paper": 1000}  # training scenes per group (half train)
 RENDER_SIZE = 448  # px: fixed camera, 11.8 px/m; the window (8 px/m) is cut from it
 # the training sources: single-layer dropper towers of 4 and 6 blocks, or the placement groups
@@ -86,7 +81,7 @@ SOURCES = {"towers": ("4B-2D-Uni", "4B-2D-NonUni", "6B-2D-Uni", "6B-2D-NonUni"),
            "placement": PLACEMENT_GROUPS}
 SMOKE_SCENES = "0"
 SMOKE_PLACEMENTS = 1
-# --fingerprint (goalrl.core.fingerprint; fresh data and runs: stability_recipes.fingerprint_args,
+# --fingerprint (goalrl.core.fingerprint; fresh data and runs: stability.fingerprint_args,
 # its epochs: scale_of): both classifiers trained on 3 scenes per group, not the kit's 4: the
 # fewest with a train split (scene 0 or 2, both stable; the unstable 1 is test), as unstable
 # placement scenes are rare (seconds of sampling each); scene 0 scored; Baxter makes 1 placement
@@ -96,9 +91,8 @@ FINGERPRINT_PER_GROUP, FINGERPRINT_SCENES, FINGERPRINT_PLACEMENTS = 3, "0", 1
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parse(argv)
+    args, stable_cut = _fingerprint_cut(_parse(argv))
     start = time.perf_counter()
-    stable_cut = _fingerprint_cut(args) if args.fingerprint else None
     runs = {args.train_on: args.run} if args.run else _model_runs(args)
     other = {name: run for name, run in runs.items() if name != args.train_on}
     streams = np.random.default_rng(args.seed).spawn(len(sb.STRUCTURES))  # one per scene
@@ -123,8 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     write_results(
         NAME, rows, title="Single-block stacking: prediction accuracy and manipulation success (%)",
         config={**_config(args), "runs": {n: str(r) for n, r in runs.items()}, "scenes": scenes,
-                "max_placements": max_place, "robot": not args.no_robot,
-                **({"fingerprint": True} if args.fingerprint else {})},
+                "max_placements": max_place, "robot": not args.no_robot, **args.marks()},
         wall_time_s=time.perf_counter() - start, notes=_notes(args, max_place),
         out_dir=args.results,
         extra={"per_scene": {o.index: summarize(o) for o in results}, "recording": recording,
@@ -133,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _parse(argv: list[str] | None) -> argparse.Namespace:
+def _parse(argv: list[str] | None) -> RecipeArgs:
     p = stability_parser(__doc__.splitlines()[0])
     p.add_argument("--train-on", choices=sorted(SOURCES), default="towers",
                    help="the classifier Baxter follows (the other is scored beside it)")
@@ -142,22 +135,23 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--scenes", default=None, help="comma-separated scene indices 0-5")
     p.add_argument("--max-placements", type=int, default=None, help="per scene")
     p.add_argument("--no-robot", action="store_true", help="prediction only, no Baxter")
-    return fingerprint_args(p.parse_args(argv))
+    return fingerprint_args(parse_recipe(p, argv))
 
 
-def _fingerprint_cut(args: argparse.Namespace) -> bool:
-    """Cut ``args`` to the fingerprint's budget (``FINGERPRINT_*``; ``--run`` ignored: both
-    classifiers are trained here); whether the recorded command placed the ground-truth-stable
-    candidates too (no placement cap)."""
+def _fingerprint_cut(args: RecipeArgs) -> tuple[RecipeArgs, bool | None]:
+    """Under ``--fingerprint``: ``args`` cut to the fingerprint's budget (``FINGERPRINT_*``;
+    ``--run`` ignored: both classifiers are trained here) and whether the recorded command placed
+    the ground-truth-stable candidates too (no placement cap); else ``args`` and None."""
+    if not args.fingerprint:
+        return args, None
     smoke = args.scale == "smoke"
     place_stable = not (args.max_placements or (SMOKE_PLACEMENTS if smoke else None))
-    args.run, args.per_group = None, FINGERPRINT_PER_GROUP
-    args.scenes = args.scenes or (SMOKE_SCENES if smoke else FINGERPRINT_SCENES)
-    args.max_placements = FINGERPRINT_PLACEMENTS
-    return place_stable
+    return args.replace(run=None, per_group=FINGERPRINT_PER_GROUP,
+                        scenes=args.scenes or (SMOKE_SCENES if smoke else FINGERPRINT_SCENES),
+                        max_placements=FINGERPRINT_PLACEMENTS), place_stable
 
 
-def _fingerprint_extra(args: argparse.Namespace, runs: dict[str, Path],
+def _fingerprint_extra(args: RecipeArgs, runs: dict[str, Path],
                        results: list[SceneOutcome]) -> dict[str, Any]:
     """The fingerprint's sensitive outputs: each classifier's ``model_fingerprint`` (parameter
     sha256, P(stable) of its test scenes) and, per scene, every candidate's probabilities, truths
@@ -190,7 +184,7 @@ def _scorer(run: Path):
     return lambda paths: predict_images(run, paths, masks=True)
 
 
-def _model_runs(args: argparse.Namespace) -> dict[str, Path]:
+def _model_runs(args: RecipeArgs) -> dict[str, Path]:
     """One mask classifier per training source, on its windowed masks (reused with ``--reuse``)."""
     from goalrl.vision.config import TrainConfig
 
@@ -198,61 +192,51 @@ def _model_runs(args: argparse.Namespace) -> dict[str, Path]:
     cells = []
     for source in SOURCES:
         data = window_dataset(_source_data(args, source), _window_data(args, source),
-                              progress=not args.no_progress)
+                              progress=args.progress)
         cells.append(FitCell(TrainConfig(
             data=str(data), out=str(run_folder(args, NAME, source)), model=args.model,
             epochs=scale.epochs, image_size=SIDE, masks=True, seed=args.seed,
             threads=args.threads, eval_every=max(1, scale.epochs // 6),
-            progress=not args.no_progress and args.workers <= 1,
+            progress=args.progress and args.workers <= 1,
             extra={"recipe": NAME, "scale": args.scale, "source": source}), args.reuse))
-    for report in run_cells(fit_cell, cells, workers=args.workers, executor=args.executor):
-        note_code(report.pop("code", None))
+    fit_cells(args, cells)
     return {source: run_folder(args, NAME, source) for source in SOURCES}
 
 
-def _source_data(args: argparse.Namespace, source: str) -> Path:
+def _source_data(args: RecipeArgs, source: str) -> Path:
     """Generate (once) the fixed-camera training scenes of ``source``; return the folder."""
     data = _data_dir(args, source)
     if not index_path(data).is_file():
         config = GenerateConfig(groups=SOURCES[source], per_group=_per_group(args),
                                 image_size=RENDER_SIZE, seed=args.seed)
         generate(data, config, workers=args.workers, executor=args.executor,
-                 progress=not args.no_progress)
+                 progress=args.progress)
     return data
 
 
-def _per_group(args: argparse.Namespace) -> int:
+def _per_group(args: RecipeArgs) -> int:
     return args.per_group or PER_GROUP[args.scale]
 
 
-def _data_dir(args: argparse.Namespace, source: str) -> Path:
+def _data_dir(args: RecipeArgs, source: str) -> Path:
     return args.data_root / f"single-block-{source}-{args.scale}-n{_per_group(args)}-s{args.seed}"
 
 
-def _window_data(args: argparse.Namespace, source: str) -> Path:
+def _window_data(args: RecipeArgs, source: str) -> Path:
     return _data_dir(args, source).with_name(_data_dir(args, source).name + "-window")
 
 
-def _config(args: argparse.Namespace) -> dict:
+def _config(args: RecipeArgs) -> dict:
     from goalrl.placement.windows import PX_PER_M
 
     scale = scale_of(args)
-    found = {source: _found(_window_data(args, source)) for source in SOURCES}
+    found = {source: scenes_found(_window_data(args, source)) for source in SOURCES}
     return {"scale": args.scale, "seed": args.seed, "model": args.model, "train_on": args.train_on,
             "sources": {s: list(g) for s, g in SOURCES.items()}, "scenes_found": found,
             "data": {s: str(_window_data(args, s)) for s in SOURCES},
             "per_group": _per_group(args), "train_per_group": _per_group(args) // 2,
             "render_size": RENDER_SIZE, "camera": "fixed", "window_px_per_m": PX_PER_M,
             "image_size": SIDE, "epochs": scale.epochs, "threads": args.threads}
-
-
-def _found(data: Path) -> dict[str, dict[str, int]]:
-    found: dict[str, dict[str, int]] = {}
-    if not index_path(data).is_file():  # --run given: nothing trained here
-        return found
-    for row in read_index(data):
-        found.setdefault(row["group"], {"train": 0, "test": 0})[row["split"]] += 1
-    return found
 
 
 def _pct(x: Any) -> float | None:
@@ -263,18 +247,19 @@ def _rows(out: SceneOutcome) -> list[Row]:
     rows = []
     for k, config in enumerate(CONFIGURATIONS):
         outcomes = [o for o in out.outcomes if o.candidate.configuration == config]
-        paper: dict[str, float | None] = {"prediction": PAPER_PRED[out.index][k],
-                                          "manipulation": PAPER_MANI[out.index][k]}
+        cited: dict[str, float | None] = {
+            "prediction": paper.SINGLE_BLOCK_PREDICTION[out.index][k],
+            "manipulation": paper.SINGLE_BLOCK_MANIPULATION[out.index][k]}
         m = metrics(outcomes, out.placing)
         ours = {**_percent(m), "CoM stable": int(outcomes[out.com_choice[config]].truth)}
-        rows.append(Row(f"scene {out.index + 1} {SHORT[config]} {_count(m)}", ours, paper))
+        rows.append(Row(f"scene {out.index + 1} {SHORT[config]} {_count(m)}", ours, cited))
     return rows
 
 
 def _overall(results: list[SceneOutcome]) -> Row:
     m = metrics([o for r in results for o in r.outcomes], all(r.placing for r in results))
-    paper: dict[str, float | None] = {"prediction": PAPER_OVERALL_PRED}
-    return Row(f"all candidates {_count(m)}", _percent(m), paper)
+    cited: dict[str, float | None] = {"prediction": paper.SINGLE_BLOCK_OVERALL_PREDICTION}
+    return Row(f"all candidates {_count(m)}", _percent(m), cited)
 
 
 def _percent(m: dict[str, Any]) -> dict[str, float | None]:
@@ -329,7 +314,7 @@ def _record(results: list[SceneOutcome], path: Path) -> dict[str, int]:
     return record_robot(path, runs, halves, title="Baxter places the predicted-stable candidates")
 
 
-def _notes(args: argparse.Namespace, max_place: int | None) -> str:
+def _notes(args: RecipeArgs, max_place: int | None) -> str:
     if args.no_robot:
         robot = "Baxter was not run (--no-robot): manipulation is empty."
     elif max_place:

@@ -12,21 +12,18 @@ results/stability_cam.json, .md and a figure original | CAM | flow (results/stab
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.stability_recipes import (
-    ensure_data,
-    fingerprint_args,
+from goalrl.core.results import Row
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
+    Setup,
     model_fingerprint,
-    recipe_config,
+    prepare,
     run_folder,
-    scale_of,
     stability_parser,
     train_eval,
 )
@@ -46,13 +43,13 @@ LABELS = {
 
 def main(argv: list[str] | None = None) -> int:
     args, run, limit = _parse(argv)
-    scale = scale_of(args)
-    start = time.perf_counter()
-    data = ensure_data(args, scale)
-    run = run or _model_run(args, data, scale.epochs)
+    setup = prepare(args)
+    args, data = setup.args, setup.data
+    run = run or _model_run(setup)
     limit = min(limit or FINGERPRINT_LIMIT, FINGERPRINT_LIMIT) if args.fingerprint else limit
     result = analyze(load_model(run), data, np.random.default_rng(args.seed),
-                     analysis_size=min(scale.render_size, 128), limit=limit)
+                     analysis_size=min(setup.scale.render_size, 128), limit=limit,
+                     progress=args.progress)
     summary = result.summary()
     rows = [_row(LABELS[name], summary[name]) for name in LABELS]
     figure = args.results / f"{NAME}.png"
@@ -65,31 +62,30 @@ def main(argv: list[str] | None = None) -> int:
                                                          strict=True))}
     for row in rows:
         print(f"{row.label:<38} pearson {row.ours['pearson']:.3f}  top-20% IoU {row.ours['top-20% IoU']:.3f}")
-    write_results(
-        NAME, rows, title="CAM of the unstable class vs optical flow of the collapse",
-        config={**recipe_config(args, scale, data), "run": str(run), "limit": limit},
-        wall_time_s=time.perf_counter() - start, notes=_notes(extra), out_dir=args.results,
-        extra=extra,
-    )
+    setup.write(NAME, rows, title="CAM of the unstable class vs optical flow of the collapse",
+                notes=_notes(extra), extra=extra, run=str(run), limit=limit)
     return 0
 
 
-def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, Path | None, int | None]:
+def _parse(argv: list[str] | None) -> tuple[RecipeArgs, Path | None, int | None]:
+    """The options, ``--run`` (never under ``--fingerprint``) and
+    ``--limit``."""
     p = stability_parser(__doc__.splitlines()[0])
     p.add_argument("--run", type=Path, default=None,
                    help="a trained RGB model run (default: the generalization recipe's, else new)")
     p.add_argument("--limit", type=int, default=None, help="at most N unstable test scenes")
-    args = fingerprint_args(p.parse_args(argv))
+    args = parse_recipe(p, argv)
     return args, None if args.fingerprint else args.run, args.limit
 
 
-def _model_run(args: argparse.Namespace, data: Path, epochs: int) -> Path:
+def _model_run(setup: Setup) -> Path:
     """The generalization recipe's RGB run of this scale, or a new one trained here (always
     under ``--fingerprint``)."""
+    args = setup.args
     shared = run_folder(args, "stability_generalization", "rgb")
     if (shared / CHECKPOINT_NAME).is_file() and not args.fingerprint:
         return shared
-    train_eval(args, data, "rgb", NAME, None, None, epochs)
+    train_eval(args, setup.data, "rgb", NAME, None, None, setup.scale.epochs)
     return run_folder(args, NAME, "rgb")
 
 

@@ -12,27 +12,20 @@ and the transfer accuracy on the natural-rate test set of the target groups
 from __future__ import annotations
 
 import sys
-import time
 
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.natural_rate import (
-    add_natural_flags,
-    ensure_natural_data,
-    evaluate_natural,
-    natural_cells,
-)
-from goalrl.experiments.stability_recipes import (
+from goalrl.core import paper
+from goalrl.core.results import Row
+from goalrl.experiments.natural_rate import natural_cells, pooled_majority
+from goalrl.experiments.recipe_args import parse_recipe
+from goalrl.experiments.stability import (
     COMPLEX,
-    PAPER_CROSS,
     SIMPLE,
+    Scale,
     Spec,
-    ensure_data,
-    fingerprint_args,
-    fingerprints,
+    fingerprint_extra,
     percent,
-    recipe_config,
+    prepare,
     run_folder,
-    scale_of,
     stability_parser,
     train_many,
 )
@@ -43,55 +36,37 @@ DIRECTIONS = {"simple -> complex": (SIMPLE, COMPLEX), "complex -> simple": (COMP
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = stability_parser(__doc__.splitlines()[0])
-    add_natural_flags(parser)
-    args = fingerprint_args(parser.parse_args(argv))
-    scale = scale_of(args)
-    start = time.perf_counter()
-    data = ensure_data(args, scale)
-    natural = ensure_natural_data(args, scale.render_size)
-    specs = [Spec(label.replace(" -> ", "-to-"), train, test, scale.epochs)
+    parser = stability_parser(__doc__.splitlines()[0], natural=True)
+    setup = prepare(parse_recipe(parser, argv), natural=True)
+    args, data = setup.args, setup.data
+    specs = [Spec(label.replace(" -> ", "-to-"), train, test, setup.scale.epochs)
              for label, (train, test) in DIRECTIONS.items()]
     reports = train_many(args, data, NAME, specs)
     rows, extra = [], {}
     for spec, label, report in zip(specs, DIRECTIONS, reports, strict=True):
-        train_groups, test_groups = spec.train_groups, spec.test_groups
         run = run_folder(args, NAME, spec.run_name)
         # Also the same model on its own groups' test split (how much is lost in transfer).
-        own = evaluate_run(run, data, train_groups, progress=False)
-        evaluate_run(run, data, test_groups, progress=False)  # leave eval.json = the transfer test
-        nat = evaluate_natural(run, natural, test_groups)
+        own = evaluate_run(run, data, spec.train_groups, progress=False)
+        evaluate_run(run, data, spec.test_groups, progress=False)  # leave eval.json = the transfer test
+        nat = setup.evaluate_natural(NAME, spec.run_name, spec.test_groups)
         ours = {
             "accuracy": percent(report["accuracy"]),
             "same-groups accuracy": percent(own["accuracy"]),
-            "majority": percent(_majority(report)),
+            "majority": percent(pooled_majority(report)),
             **natural_cells(nat),
         }
-        rows.append(Row(label, ours, {"accuracy": PAPER_CROSS[label]}))
+        rows.append(Row(label, ours, {"accuracy": paper.CROSS[label]}))
         extra[label] = {"transfer": report["accuracy_per_group"], "same": own["accuracy_per_group"],
                         "natural": None if nat is None else nat["accuracy_per_group"],
                         "train_time_s": report["train_time_s"], "history": report["history"]}
-        print(f"{label}: {ours['accuracy']:.1f}% (paper {PAPER_CROSS[label]})")
-    if args.fingerprint:
-        extra["fingerprint"] = fingerprints([s.run_name for s in specs], reports)
-    write_results(
-        NAME, rows, title="Cross-group stability prediction: accuracy (%)",
-        config={**recipe_config(args, scale, data),
-                "natural_data": None if natural is None else str(natural)},
-        wall_time_s=time.perf_counter() - start,
-        notes=_notes(scale), out_dir=args.results, extra=extra,
-    )
+        print(f"{label}: {ours['accuracy']:.1f}% (paper {paper.CROSS[label]})")
+    extra.update(fingerprint_extra(args, [s.run_name for s in specs], reports))
+    setup.write(NAME, rows, title="Cross-group stability prediction: accuracy (%)",
+                notes=_notes(setup.scale), extra=extra)
     return 0
 
 
-def _majority(report: dict) -> float:
-    """Accuracy of always guessing the test set's more common label."""
-    fracs, counts = report["stable_fraction_per_group"], report["n_per_group"]
-    stable = sum(fracs[g] * counts[g] for g in fracs) / sum(counts.values())
-    return max(stable, 1.0 - stable)
-
-
-def _notes(scale) -> str:
+def _notes(scale: Scale) -> str:
     return (
         f"Simple = the 8 groups with 4 or 6 blocks, complex = the 8 with 10 or 14 (2D/3D, "
         f"Uni/NonUni). {scale.per_group // 2} train scenes per group, {scale.image_size} px, "

@@ -16,33 +16,23 @@ results/stability_generalization.json and .md with the paper's accuracies beside
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from goalrl.core import paper
 from goalrl.core.figures import pyplot, save_png
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.front_view import ceiling_percent, front_view_ceilings
-from goalrl.experiments.natural_rate import (
-    add_natural_flags,
-    ensure_natural_data,
-    evaluate_natural,
-    natural_cells,
-)
-from goalrl.experiments.stability_recipes import (
-    PAPER_GENERAL,
+from goalrl.core.results import Row
+from goalrl.experiments.front_view import ceiling_percent
+from goalrl.experiments.natural_rate import natural_cells
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
+    Scale,
     Spec,
-    ensure_data,
-    fingerprint_args,
     fingerprints,
-    paper_value,
     percent,
-    recipe_config,
-    run_folder,
-    scale_of,
+    prepare,
     stability_parser,
     train_cap,
     train_many,
@@ -54,10 +44,8 @@ NAME = "stability_generalization"
 
 def main(argv: list[str] | None = None) -> int:
     args, curve, seeds = _parse(argv)
-    scale = scale_of(args)
-    start = time.perf_counter()
-    data = ensure_data(args, scale)
-    natural = ensure_natural_data(args, scale.render_size)
+    setup = prepare(args, natural=True)
+    args, scale = setup.args, setup.scale
     per_seed: list[dict] = []
     smaller: list[dict] = []
     models: dict[str, dict] = {}
@@ -67,17 +55,17 @@ def main(argv: list[str] | None = None) -> int:
         if seed == seeds[0]:
             specs += [Spec(f"rgb-n{n}", None, None, scale.epochs, train_per_group=train_cap(args, n))
                       for n in curve]
-        reports = train_many(_seeded(args, seed), data, NAME, specs)
+        # the recipe's options with ``seed`` as the training seed (the dataset is already chosen)
+        reports = train_many(args.replace(seed=seed), setup.data, NAME, specs)
         rgb, mask, *more = reports
         if args.fingerprint:
             models.update(fingerprints([s.run_name for s in specs], reports))
-        nat = {kind: evaluate_natural(run_folder(args, NAME, spec.run_name), natural, None)
+        nat = {kind: setup.evaluate_natural(NAME, spec.run_name, None)
                for kind, spec in zip(("rgb", "mask"), specs, strict=False)}
         per_seed.append({"seed": seed, "rgb": rgb, "mask": mask, "natural": nat})
         smaller = smaller or more
     groups = [g for g in SCENE_GROUPS if g in per_seed[0]["rgb"]["accuracy_per_group"]]
-    ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
-                                   executor=args.executor, reuse=not args.fingerprint)
+    ceilings = setup.ceilings(groups)
     rows = [_row(g, per_seed, ceilings) for g in groups]
     rows.append(_mean_row(rows, per_seed))
     first = per_seed[0]["rgb"]
@@ -87,12 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         print(f"{row.label:<14} RGB {row.ours['RGB']:5.1f}  mask {row.ours['mask']:5.1f}  "
               f"paper {row.paper['RGB']}")
-    write_results(
+    setup.write(
         NAME, rows, title="Generalization: one model for all 16 groups, test accuracy (%) per group",
-        config={**recipe_config(args, scale, data), "curve": curve, "train_seeds": seeds,
-                "natural_data": None if natural is None else str(natural)},
-        wall_time_s=time.perf_counter() - start, notes=_notes(scale, seeds, natural),
-        out_dir=args.results,
+        notes=_notes(scale, seeds, setup.natural), curve=curve, train_seeds=seeds,
         extra={"seeds": [_seed_extra(s) for s in per_seed], "front_view": ceilings,
                "curve": {str(n): {"accuracy": r["accuracy"],
                                   "accuracy_per_group": r["accuracy_per_group"]}
@@ -107,11 +92,6 @@ def _run(kind: str, seed: int, seeds: list[int]) -> str:
     return kind if seed == seeds[0] else f"{kind}-s{seed}"
 
 
-def _seeded(args: argparse.Namespace, seed: int) -> argparse.Namespace:
-    """The recipe's options with ``seed`` as the training seed (the dataset is already chosen)."""
-    return argparse.Namespace(**{**vars(args), "seed": seed})
-
-
 def _seed_extra(result: dict) -> dict:
     return {"seed": result["seed"],
             **{kind: {"accuracy_per_group": result[kind]["accuracy_per_group"],
@@ -122,15 +102,16 @@ def _seed_extra(result: dict) -> dict:
                for kind in ("rgb", "mask")}}
 
 
-def _parse(argv: list[str] | None) -> tuple:
-    p = stability_parser(__doc__.splitlines()[0])
+def _parse(argv: list[str] | None) -> tuple[RecipeArgs, list[int], list[int]]:
+    """The options, the curve's train scenes per group and the
+    training seeds."""
+    p = stability_parser(__doc__.splitlines()[0], natural=True)
     p.add_argument("--curve", default="",
                    help="comma-separated smaller train scenes per group (an accuracy-vs-data curve)")
     p.add_argument("--train-seeds", default=None, metavar="S,S",
                    help="training seeds, comma-separated (default: --seed alone); the dataset "
                         "is always --seed's")
-    add_natural_flags(p)
-    args = fingerprint_args(p.parse_args(argv))
+    args = parse_recipe(p, argv)
     seeds = _ints(args.train_seeds) if args.train_seeds else [args.seed]
     if len(set(seeds)) != len(seeds):
         p.error(f"--train-seeds repeats a seed: {args.train_seeds}")
@@ -154,7 +135,8 @@ def _row(group: str, per_seed: list[dict], ceilings: dict) -> Row:
         "natural majority": natural[0]["natural majority"],
         "front-view ceiling": ceiling_percent(ceilings, group),
     }
-    return Row(group, ours, {"RGB": paper_value(PAPER_GENERAL, group)}, _spreads(rgb, mask, nat))
+    return Row(group, ours, {"RGB": paper.stability_value(paper.GENERALIZATION, group)},
+               _spreads(rgb, mask, nat))
 
 
 def _mean(values: list) -> float:
@@ -211,7 +193,7 @@ def _mean_blocks(report: dict, blocks: str) -> float:
     return 100 * sum(accs) / len(accs)
 
 
-def _notes(scale, seeds: list[int], natural: Path | None) -> str:
+def _notes(scale: Scale, seeds: list[int], natural: Path | None) -> str:
     spread = (f"Each cell is the mean ± std (population) over training seeds "
               f"{', '.join(map(str, seeds))} on one dataset; " if len(seeds) > 1
               else f"One training seed ({seeds[0]}); ")
@@ -228,8 +210,9 @@ def _notes(scale, seeds: list[int], natural: Path | None) -> str:
         "foreground masks (1 channel); the paper gives no per-group table for masks. 'majority' = "
         "always guessing the group's more common label. " + nat + "'front-view ceiling' (3D "
         "groups) = 100 % minus the share of test scenes that fall only in depth (they stand when "
-        "pybullet locks the blocks to the image plane), the best a reader of the front image "
-        "can do if it reads everything else right (goalrl.experiments.front_view)."
+        "pybullet locks the blocks to the image plane). It is no bound on a reader of the front "
+        "image: the camera shows some depth (it looks down at 12 degrees), and a model can beat "
+        "it (goalrl.experiments.front_view)."
     )
 
 

@@ -13,64 +13,49 @@ that set's majority baseline, and the front-view ceiling of each 3D group
 from __future__ import annotations
 
 import sys
-import time
 
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.front_view import ceiling_percent, front_view_ceilings
-from goalrl.experiments.natural_rate import (
-    add_natural_flags,
-    ensure_natural_data,
-    evaluate_natural,
-    natural_cells,
-)
-from goalrl.experiments.stability_recipes import (
-    BLOCKS,
-    PAPER_INTRA,
+from goalrl.core import paper
+from goalrl.core.results import Row
+from goalrl.experiments.front_view import ceiling_percent
+from goalrl.experiments.natural_rate import natural_cells
+from goalrl.experiments.recipe_args import parse_recipe
+from goalrl.experiments.stability import (
+    INTRA_GROUPS,
+    Scale,
     Spec,
-    ensure_data,
-    fingerprint_args,
     fingerprints,
-    paper_value,
     percent,
-    recipe_config,
-    run_folder,
-    scale_of,
+    prepare,
+    slim,
     stability_parser,
     train_many,
 )
 
 NAME = "stability_intra_group"
-GROUPS = [f"{n}B-{variant}" for variant in PAPER_INTRA for n in BLOCKS]
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = stability_parser(__doc__.splitlines()[0])
-    add_natural_flags(parser)
-    args = fingerprint_args(parser.parse_args(argv))
-    scale = scale_of(args)
-    start = time.perf_counter()
-    data = ensure_data(args, scale)
-    natural = ensure_natural_data(args, scale.render_size)
-    specs = [Spec(group, [group], [group], scale.intra_epochs) for group in GROUPS]
-    reports = dict(zip(GROUPS, train_many(args, data, NAME, specs), strict=True))
-    ceilings = front_view_ceilings(data, GROUPS, args.runs, workers=args.workers,
-                                   executor=args.executor, reuse=not args.fingerprint)
+    parser = stability_parser(__doc__.splitlines()[0], natural=True)
+    setup = prepare(parse_recipe(parser, argv), natural=True)
+    args, scale = setup.args, setup.scale
+    specs = [Spec(group, [group], [group], scale.intra_epochs) for group in INTRA_GROUPS]
+    reports = dict(zip(INTRA_GROUPS, train_many(args, setup.data, NAME, specs), strict=True))
+    ceilings = setup.ceilings(INTRA_GROUPS)
     rows, naturals = [], {}
     for group, report in reports.items():
-        naturals[group] = evaluate_natural(run_folder(args, NAME, group), natural, [group])
+        naturals[group] = setup.evaluate_natural(NAME, group, [group])
         ours = {
             "accuracy": percent(report["accuracy"]),
             "majority": percent(report["majority_baseline_per_group"][group]),
             **natural_cells(naturals[group], group),
             "front-view ceiling": ceiling_percent(ceilings, group),
         }
-        rows.append(Row(group, ours, {"accuracy": paper_value(PAPER_INTRA, group)}))
-        print(f"{group}: {ours['accuracy']:.1f}% (paper {paper_value(PAPER_INTRA, group)})")
-    write_results(
+        cited = paper.stability_value(paper.INTRA, group)
+        rows.append(Row(group, ours, {"accuracy": cited}))
+        print(f"{group}: {ours['accuracy']:.1f}% (paper {cited})")
+    setup.write(
         NAME, rows, title="Intra-group stability prediction: accuracy (%) per scene group",
-        config={**recipe_config(args, scale, data),
-                "natural_data": None if natural is None else str(natural)},
-        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
+        notes=_notes(scale),
         extra={"reports": {g: _slim(r) for g, r in reports.items()}, "front_view": ceilings,
                "natural": {g: None if r is None else _slim(r) for g, r in naturals.items()},
                **_fingerprint(args.fingerprint, reports, naturals)},
@@ -78,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _notes(scale) -> str:
+def _notes(scale: Scale) -> str:
     return (
         f"One {scale.image_size} px model per group, trained from scratch on "
         f"{scale.per_group // 2} scenes/group for {scale.intra_epochs} epochs and tested on the "
@@ -88,8 +73,9 @@ def _notes(scale) -> str:
         "natural-rate test set (another seed, every tower kept whatever its label), beside that "
         "set's majority baseline ('natural majority'). 'front-view ceiling' (3D groups) = 100 % "
         "minus the share of test scenes that fall only in depth (they stand when pybullet locks "
-        "the blocks to the image plane): the best a reader of the front image can do if it reads "
-        "everything else right."
+        "the blocks to the image plane). It is no bound on a reader of the front image: the "
+        "camera shows some depth (it looks down at 12 degrees), and a model can beat it "
+        "(goalrl.experiments.front_view)."
     )
 
 
@@ -104,8 +90,7 @@ def _fingerprint(on: bool, reports: dict, naturals: dict) -> dict:
 
 
 def _slim(report: dict) -> dict:
-    keep = ("accuracy", "n", "stable_fraction_per_group", "train_time_s", "history")
-    return {k: report[k] for k in keep if k in report}
+    return slim(report, "stable_fraction_per_group")
 
 
 if __name__ == "__main__":

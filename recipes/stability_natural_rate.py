@@ -17,30 +17,23 @@ at the prior-corrected one, beside the natural-rate majority baseline and the pa
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.natural_rate import add_natural_flags, ensure_natural_data
-from goalrl.experiments.stability_recipes import (
+from goalrl.core import paper
+from goalrl.core.results import Row
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
     INTRA_GROUPS,
-    PAPER_GENERAL,
-    PAPER_INTRA,
-    Scale,
+    Setup,
     Spec,
-    ensure_data,
-    fingerprint_args,
     fingerprints,
-    paper_value,
     percent,
-    recipe_config,
+    prepare,
     run_folder,
-    scale_of,
     stability_parser,
     train_many,
 )
@@ -56,17 +49,15 @@ FINGERPRINT_SEEDS = (0, 1, 2)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = stability_parser(__doc__.splitlines()[0])
-    add_natural_flags(parser)
-    args = fingerprint_args(parser.parse_args(argv))
+    parser = stability_parser(__doc__.splitlines()[0], natural=True)
+    args = parse_recipe(parser, argv)
     if args.no_natural:
         parser.error("this recipe is the natural-rate test; drop --no-natural")
-    scale, start = scale_of(args), time.perf_counter()
-    data = ensure_data(args, scale)
-    natural = ensure_natural_data(args, scale.render_size)
+    setup = prepare(args, natural=True)
+    args, natural = setup.args, setup.natural
     assert natural is not None
-    priors = natural_priors(data)
-    models = _train_runs(args, data, scale) if args.fingerprint else {}
+    priors = natural_priors(setup.data)
+    models = _train_runs(setup) if args.fingerprint else {}
     general = [r for r in _general_runs(args) if (r / "model.pt").is_file()]
     if not general:
         parser.error(f"no finished generalization run under {run_folder(args, GENERAL, 'rgb')}; "
@@ -78,26 +69,24 @@ def main(argv: list[str] | None = None) -> int:
               f"{row.ours['natural, prior-corrected']:5.1f}  majority "
               f"{row.ours['natural majority']:5.1f}  paper {row.paper['natural']}")
     rows.append(_mean_row(rows))
-    write_results(
+    setup.write(
         NAME, rows, title="Natural-rate test sets: stability accuracy (%) at the 0.5 threshold and "
-        "with the generator's prior", config={**recipe_config(args, scale, data),
-                                                "natural_data": str(natural),
-                                                "runs": [str(r) for r in general],
-                                                "priors": priors},
-        wall_time_s=time.perf_counter() - start, notes=_notes(len(general)), out_dir=args.results,
-        extra=_fingerprint(args, models, scored, natural) if args.fingerprint else None)
+        "with the generator's prior", notes=_notes(len(general)),
+        extra=_fingerprint(args, models, scored, natural) if args.fingerprint else None,
+        runs=[str(r) for r in general], priors=priors)
     return 0
 
 
-def _train_runs(args: argparse.Namespace, data: Path, scale: Scale) -> dict[str, dict]:
+def _train_runs(setup: Setup) -> dict[str, dict]:
     """``--fingerprint``: the runs this recipe reads, trained here at the tiny budget (the
     generalization RGB runs of ``FINGERPRINT_SEEDS``, the intra-group runs); their
     ``model_fingerprint`` by ``<recipe>/<run>``."""
+    args, data, scale = setup.args, setup.data, setup.scale
     models = {}
     for seed in FINGERPRINT_SEEDS:
         name = "rgb" if seed == FINGERPRINT_SEEDS[0] else f"rgb-s{seed}"
-        seeded = argparse.Namespace(**{**vars(args), "seed": seed})
-        report = train_many(seeded, data, GENERAL, [Spec(name, None, None, scale.epochs)])
+        report = train_many(args.replace(seed=seed), data, GENERAL,
+                            [Spec(name, None, None, scale.epochs)])
         models.update(fingerprints([f"{GENERAL}/{name}"], report))
     specs = [Spec(g, [g], [g], scale.intra_epochs) for g in INTRA_GROUPS]
     models.update(fingerprints([f"{INTRA}/{s.run_name}" for s in specs],
@@ -105,7 +94,7 @@ def _train_runs(args: argparse.Namespace, data: Path, scale: Scale) -> dict[str,
     return models
 
 
-def _fingerprint(args: argparse.Namespace, models: dict, scored: dict, natural: Path) -> dict:
+def _fingerprint(args: RecipeArgs, models: dict, scored: dict, natural: Path) -> dict:
     """The trained models' fingerprints and every model's P(stable) of each natural-set scene,
     by group (the generalization runs, then the intra-group runs on their own group)."""
     p_stable = {f"{GENERAL}/{run.name}": {g: s[0].tolist() for g, s in by_group.items()}
@@ -147,12 +136,12 @@ def accuracies(probs: np.ndarray, labels: np.ndarray, prior: float) -> tuple[flo
             float(np.mean((probs >= 1.0 - prior) == labels)))
 
 
-def _general_runs(args) -> list[Path]:
+def _general_runs(args: RecipeArgs) -> list[Path]:
     base = run_folder(args, GENERAL, "rgb")
     return [base, *sorted(base.parent.glob("rgb-s*"))]
 
 
-def _intra(args, natural: Path, group: str) -> tuple | None:
+def _intra(args: RecipeArgs, natural: Path, group: str) -> tuple | None:
     run = run_folder(args, INTRA, group)
     if not (run / "model.pt").is_file():
         return None
@@ -170,16 +159,16 @@ def _row(group: str, scored: dict, priors: dict[str, float], intra: tuple | None
             percent(accuracies(*intra, prior)[1])}
     spread = ({"natural": _std(p[0] for p in pairs), "natural, prior-corrected": _std(p[1] for p in pairs)}
               if len(pairs) > 1 else {})
-    paper = {"natural": paper_value(PAPER_GENERAL, group),
-             "intra-group, prior-corrected": paper_value(PAPER_INTRA, group)}
-    return Row(group, ours, paper, spread)
+    cited = {"natural": paper.stability_value(paper.GENERALIZATION, group),
+             "intra-group, prior-corrected": paper.stability_value(paper.INTRA, group)}
+    return Row(group, ours, cited, spread)
 
 
 def _mean_row(rows: list[Row]) -> Row:
     keys = ("natural", "natural, prior-corrected", "natural majority")
     ours = {k: round(sum(r.ours[k] for r in rows) / len(rows), 1) for k in keys}  # type: ignore[misc]
-    paper = {"natural": round(sum(r.paper["natural"] for r in rows) / len(rows), 1)}  # type: ignore[misc]
-    return Row("mean of groups", ours, paper)
+    cited = {"natural": round(sum(r.paper["natural"] for r in rows) / len(rows), 1)}  # type: ignore[misc]
+    return Row("mean of groups", ours, cited)
 
 
 def _mean(values) -> float:

@@ -22,37 +22,26 @@ its majority baseline.
 
 from __future__ import annotations
 
-import argparse
-import hashlib
 import sys
-import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
-from goalrl.core.results import Row, write_results
-from goalrl.experiments.cells import run_cells
-from goalrl.experiments.front_view import ceiling_percent, front_view_ceilings
-from goalrl.experiments.recipe_args import parse_groups
-from goalrl.experiments.stability_data import generate_dataset
-from goalrl.experiments.stability_recipes import (
-    PAPER_INTRA,
+from goalrl.experiments.recipe_args import parse_groups, parse_recipe
+from goalrl.experiments.stability import (
     FitCell,
     Scale,
+    Setup,
     Spec,
-    _config,
-    fingerprint_args,
-    fingerprints,
-    fit_cell,
-    generator_suffix,
-    paper_value,
-    percent,
-    recipe_config,
-    scale_of,
+    column_row,
+    draw_view,
+    fingerprint_extra,
+    fit_cells,
+    fit_config,
+    prepare,
+    slim,
     stability_parser,
 )
-from goalrl.towers.layout import index_path
-from goalrl.towers.views import View, render_view
+from goalrl.towers.views import View
 
 NAME = "stability_resolution"
 GROUPS = ("4B-3D-Uni", "6B-3D-Uni")
@@ -83,40 +72,33 @@ LEVERS = {lever.name: lever for lever in (
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = fingerprint_args(_parser().parse_args(argv))
-    groups, levers = parse_groups(args.groups, NAME), _levers(args.levers)
-    scale = scale_of(args)
-    start = time.perf_counter()
-    data = _ensure_data(args, scale, groups)
-    cells = [_cell(args, _draw(args, data, scale, lever), scale, lever, g)
-             for lever in levers for g in groups]
-    reports = run_cells(fit_cell, cells, workers=args.workers, executor=args.executor)
-    by_lever = {lev.name: dict(zip(groups, reports[i * len(groups):(i + 1) * len(groups)],
-                                   strict=True)) for i, lev in enumerate(levers)}
-    ceilings = front_view_ceilings(data, groups, args.runs, workers=args.workers,
-                                   executor=args.executor, reuse=not args.fingerprint)
-    rows = [_row(g, levers, scale, by_lever, ceilings) for g in groups]
-    write_results(
-        NAME, rows, title="Resolution and epochs (ours): intra-group accuracy (%) of the same "
-                          "towers and camera with more pixels or more epochs",
-        config={**recipe_config(args, scale, data), "groups": list(groups),
-                "levers": {lev.name: lev.column(scale) for lev in levers}},
-        wall_time_s=time.perf_counter() - start, notes=_notes(scale), out_dir=args.results,
-        extra={"front_view": ceilings, "reports": {
-            lev: {g: _slim(r) for g, r in by.items()} for lev, by in by_lever.items()},
-            **({"fingerprint": fingerprints([f"{lev.name}/{g}" for lev in levers for g in groups],
-                                            reports)} if args.fingerprint else {})},
-    )
-    return 0
-
-
-def _parser() -> argparse.ArgumentParser:
     p = stability_parser(__doc__.splitlines()[0])
     p.add_argument("--groups", default=",".join(GROUPS), metavar="A,B",
                    help=f"scene groups (default: {','.join(GROUPS)})")
     p.add_argument("--levers", default=",".join(LEVERS), metavar="L,M",
                    help=f"levers, one model per group each (default: {','.join(LEVERS)})")
-    return p
+    args = parse_recipe(p, argv)
+    groups, levers = parse_groups(args.groups, NAME), _levers(args.levers)
+    setup = prepare(args, groups=groups, stem=NAME)
+    args, scale = setup.args, setup.scale
+    cells = [_cell(setup, _draw(setup, lever), lever, g) for lever in levers for g in groups]
+    reports = fit_cells(args, cells)
+    by_lever = {lev.name: dict(zip(groups, reports[i * len(groups):(i + 1) * len(groups)],
+                                   strict=True)) for i, lev in enumerate(levers)}
+    ceilings = setup.ceilings(groups)
+    rows = [column_row(g, {lev.column(scale): by_lever[lev.name][g] for lev in levers}, ceilings)
+            for g in groups]
+    setup.write(
+        NAME, rows, title="Resolution and epochs (ours): intra-group accuracy (%) of the same "
+                          "towers and camera with more pixels or more epochs",
+        notes=_notes(scale), groups=list(groups),
+        levers={lev.name: lev.column(scale) for lev in levers},
+        extra={"front_view": ceilings, "reports": {
+            lev: {g: slim(r) for g, r in by.items()} for lev, by in by_lever.items()},
+            **fingerprint_extra(args, [f"{lev.name}/{g}" for lev in levers for g in groups],
+                                reports)},
+    )
+    return 0
 
 
 def _levers(text: str) -> list[Lever]:
@@ -128,44 +110,19 @@ def _levers(text: str) -> list[Lever]:
     return [LEVERS[n] for n in names]
 
 
-def _ensure_data(args: argparse.Namespace, scale: Scale, groups: tuple[str, ...]) -> Path:
-    """``--data`` as it is, or the groups' own dataset (the paper dataset's towers)."""
-    if args.data is not None:
-        return Path(args.data)
-    key = hashlib.sha256(",".join(groups).encode()).hexdigest()[:8]
-    name = f"{NAME}-{args.scale}-n{scale.per_group}-s{args.seed}-{key}{generator_suffix(args)}"
-    out = Path(args.data_root) / name
-    if not index_path(out).is_file():
-        generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers,
-                         groups=groups, executor=args.executor, progress=not args.no_progress,
-                         generator=args.generator, fingerprint=args.fingerprint)
-    return out
-
-
-def _draw(args: argparse.Namespace, data: Path, scale: Scale, lever: Lever) -> Path:
+def _draw(setup: Setup, lever: Lever) -> Path:
     """The dataset itself at the scale's render size; else its redraw at the generator's camera."""
     if lever.render == 1:
-        return data
-    size = scale.render_size * lever.render
-    out = Path(args.data_root) / "views" / f"{data.name}-{View().name}-{size}px"
-    render_view(data, out, View(), size, workers=args.workers, progress=not args.no_progress)
-    return out
+        return setup.data
+    return draw_view(setup.args, setup.data, View(), setup.scale.render_size * lever.render)
 
 
-def _cell(args: argparse.Namespace, data: Path, scale: Scale, lever: Lever, group: str) -> FitCell:
+def _cell(setup: Setup, data: Path, lever: Lever, group: str) -> FitCell:
+    scale = setup.scale
     spec = Spec(f"{lever.name}/{group}", [group], [group], scale.intra_epochs * lever.epochs)
-    config = _config(args, data, NAME, spec)
-    return FitCell(replace(config, image_size=scale.image_size * lever.input), args.reuse,
-                   args.fingerprint)
-
-
-def _row(group: str, levers: list[Lever], scale: Scale, by_lever: dict, ceilings: dict) -> Row:
-    ours: dict[str, float | None] = {
-        lev.column(scale): percent(by_lever[lev.name][group]["accuracy"]) for lev in levers}
-    first = by_lever[levers[0].name][group]
-    ours["front-view ceiling"] = ceiling_percent(ceilings, group)
-    ours["majority"] = percent(first["majority_baseline_per_group"][group])
-    return Row(group, ours, {"intra-group": paper_value(PAPER_INTRA, group)})
+    config = fit_config(setup.args, data, NAME, spec)
+    return FitCell(replace(config, image_size=scale.image_size * lever.input), setup.args.reuse,
+                   setup.args.fingerprint)
 
 
 def _notes(scale: Scale) -> str:
@@ -183,11 +140,6 @@ def _notes(scale: Scale) -> str:
         "paper's intra-group accuracy (its own camera, an ImageNet-pretrained VGG fine-tuned); "
         "the paper has no resolution study."
     )
-
-
-def _slim(report: dict[str, Any]) -> dict[str, Any]:
-    keep = ("accuracy", "n", "train_time_s", "history")
-    return {k: report[k] for k in keep if k in report}
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from tensordict import TensorDict
 
 from goalrl.cli import build_parser, main
 from goalrl.core.recording import record_rollout
-from goalrl.experiments.stability_data import generate_dataset
+from goalrl.experiments.stability import generate_dataset
 
 RL = ["rl", "train", "--env", "navigation", "--steps", "200", "--epochs", "2", "--n-envs", "4",
       "--no-progress"]

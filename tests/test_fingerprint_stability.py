@@ -8,15 +8,20 @@ from pathlib import Path
 
 from goalrl.core.fingerprint import outputs
 from goalrl.experiments.natural_rate import natural_folder
-from goalrl.experiments.stability_data import dataset_folder
-from goalrl.experiments.stability_recipes import (
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
     FINGERPRINT_PER_GROUP,
     SCALES,
+    dataset_folder,
     fingerprint_args,
-    parse_args,
     scale_of,
+    stability_parser,
 )
 from goalrl.towers.sampling import DEFAULT_GENERATOR
+
+
+def parse_args(argv: list[str]) -> RecipeArgs:
+    return parse_recipe(stability_parser(""), argv)
 
 
 def _replay(load_recipe, name: str, root: Path, *args: str) -> dict:
@@ -30,7 +35,7 @@ def test_the_fingerprint_scale_keeps_the_sizes_and_drops_finished_data_and_runs(
     argv = ["--scale", "paper", "--per-group", "4000", "--epochs", "9", "--data", "somewhere",
             "--reuse", "--runs", str(tmp_path / "runs"), "--data-root", str(tmp_path / "data")]
     (tmp_path / "runs" / "fingerprint" / "old").mkdir(parents=True)
-    plain, cut = parse_args("", argv), fingerprint_args(parse_args("", [*argv, "--fingerprint"]))
+    plain, cut = parse_args(argv), fingerprint_args(parse_args([*argv, "--fingerprint"]))
     assert fingerprint_args(plain) is plain and scale_of(plain).per_group == 4000
     paper, scale = SCALES["paper"], scale_of(cut)
     assert (scale.render_size, scale.image_size) == (paper.render_size, paper.image_size)
@@ -40,8 +45,8 @@ def test_the_fingerprint_scale_keeps_the_sizes_and_drops_finished_data_and_runs(
 
 
 def test_the_generator_flag_defaults_to_todays_folders_and_names_another() -> None:
-    assert parse_args("", []).generator == DEFAULT_GENERATOR
-    assert parse_args("", ["--generator", "column"]).generator == "column"
+    assert parse_args([]).generator == DEFAULT_GENERATOR
+    assert parse_args(["--generator", "column"]).generator == "column"
     assert dataset_folder(Path("d"), "paper", 1000, 0).name == "stability-paper-dropper-n1000-s0"
     assert natural_folder(Path("d"), "paper", 0, "column").name == "stability-paper-column-natural-n400-s1"
 

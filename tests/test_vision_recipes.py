@@ -9,22 +9,21 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from goalrl.core.paper import CROSS, GENERALIZATION, INTRA, stability_value
 from goalrl.core.provenance import code_changes
 from goalrl.core.results import render
 from goalrl.experiments.natural_rate import NATURAL_PER_GROUP
-from goalrl.experiments.stability_data import dataset_folder, generate_dataset  # noqa: E402
-from goalrl.experiments.stability_recipes import (  # noqa: E402
-    PAPER_CROSS,
-    PAPER_GENERAL,
-    PAPER_INTRA,
+from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
+from goalrl.experiments.stability import (
     SCALES,
-    paper_value,
-    parse_args,
+    dataset_folder,
+    generate_dataset,
     scale_of,
+    stability_parser,
 )
-from goalrl.towers.layout import read_index  # noqa: E402
-from goalrl.towers.placement_groups import PLACEMENT_GROUPS  # noqa: E402
-from goalrl.towers.sampling import SCENE_GROUPS  # noqa: E402
+from goalrl.towers.layout import read_index
+from goalrl.towers.placement_groups import PLACEMENT_GROUPS
+from goalrl.towers.sampling import SCENE_GROUPS
 
 RECIPES = {
     "stability_intra_group": 12,
@@ -78,8 +77,9 @@ def check_ceiling(ours: dict, group: str, roots: dict[str, Path]) -> None:
 
 
 @pytest.mark.parametrize("name", list(RECIPES))
-def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe) -> None:
+def test_recipe_smoke(name: str, roots: dict[str, Path], load_recipe, capsys) -> None:
     payload = run_recipe(name, roots, load_recipe, *EXTRA_ARGS.get(name, ()))
+    assert "cam/flow" not in capsys.readouterr().err  # --no-progress: no bar
     assert len(payload["rows"]) == RECIPES[name]
     assert payload["config"]["scale"] == "smoke"
     assert code_changes(payload["provenance"]["code"]) == []  # made by today's code, and says so
@@ -95,7 +95,7 @@ def check_intra(payload: dict, roots: dict[str, Path]) -> None:
         assert row["ours"]["accuracy"] == pytest.approx(100 * ev["accuracy"])
         assert row["ours"]["majority"] == pytest.approx(
             100 * ev["majority_baseline_per_group"][row["label"]])
-        assert row["paper"]["accuracy"] == paper_value(PAPER_INTRA, row["label"])
+        assert row["paper"]["accuracy"] == stability_value(INTRA, row["label"])
         natural = run_eval(roots, "stability_intra_group", row["label"], "eval_natural.json")
         check_natural(row["ours"], natural, row["label"], payload)
         check_ceiling(row["ours"], row["label"], roots)
@@ -106,7 +106,7 @@ def check_cross(payload: dict, roots: dict[str, Path]) -> None:
     for row in payload["rows"]:
         ev = run_eval(roots, "stability_cross_group", row["label"].replace(" -> ", "-to-"))
         assert row["ours"]["accuracy"] == pytest.approx(100 * ev["accuracy"])
-        assert row["paper"]["accuracy"] == PAPER_CROSS[row["label"]]
+        assert row["paper"]["accuracy"] == CROSS[row["label"]]
         natural = run_eval(roots, "stability_cross_group", row["label"].replace(" -> ", "-to-"),
                            "eval_natural.json")
         assert row["ours"]["natural"] == pytest.approx(100 * natural["accuracy"], abs=0.051)
@@ -126,7 +126,7 @@ def check_generalization(payload: dict, roots: dict[str, Path]) -> None:
             accs = [100 * e["accuracy_per_group"][row["label"]] for e in evals[kind]]
             assert row["ours"][column] == pytest.approx(sum(accs) / 2, abs=0.051)
             assert row["spread"][column] == pytest.approx(abs(accs[0] - accs[1]) / 2, abs=0.051)
-        assert row["paper"]["RGB"] == paper_value(PAPER_GENERAL, row["label"])
+        assert row["paper"]["RGB"] == stability_value(GENERALIZATION, row["label"])
         check_ceiling(row["ours"], row["label"], roots)
 
 
@@ -153,7 +153,7 @@ def check_natural_rate(payload: dict, roots: dict[str, Path]) -> None:
         assert row["ours"]["prior (train data)"] == pytest.approx(
             100 * summary[row["label"]]["natural_stable_rate"], abs=0.051)
         assert 0.0 <= row["ours"]["natural, prior-corrected"] <= 100.0
-        assert row["paper"]["natural"] == paper_value(PAPER_GENERAL, row["label"])
+        assert row["paper"]["natural"] == stability_value(GENERALIZATION, row["label"])
     assert payload["rows"][-1]["label"] == "mean of groups"
 
 
@@ -171,23 +171,28 @@ def test_reuse_gives_the_same_table_without_training(roots: dict[str, Path], loa
     assert model.stat().st_mtime_ns == stamp  # evaluated, not trained again
 
 
+def parse_args(argv: list[str]) -> RecipeArgs:
+    """The options of a stability recipe's parser."""
+    return parse_recipe(stability_parser("x"), argv)
+
+
 def test_paper_tables_and_scale_overrides() -> None:
-    assert paper_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-2D-Uni") == 76.4
-    assert paper_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-3D-Uni") is None
-    args = parse_args("x", ["--scale", "paper", "--epochs", "3"])
+    assert stability_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-2D-Uni") == 76.4
+    assert stability_value({"2D-Uni": (93.0, 88.8, 76.4, 71.2)}, "10B-3D-Uni") is None
+    args = parse_args(["--scale", "paper", "--epochs", "3"])
     assert scale_of(args).per_group == 1000 and scale_of(args).epochs == 3
     assert len(SCENE_GROUPS) == 16
 
 
 def test_shared_flags_defaults_old_spellings_and_model_choice(capsys) -> None:
-    args = parse_args("x", [])
+    args = parse_args([])
     assert (args.runs, args.results, args.workers, args.executor) == (
         Path("runs"), Path("results"), 1, "local")
-    old = parse_args("x", ["--runs-root", "r", "--out-dir", "o", "--jobs", "2"])  # hidden aliases
+    old = parse_args(["--runs-root", "r", "--out-dir", "o", "--jobs", "2"])  # hidden aliases
     assert (old.runs, old.results, old.workers) == (Path("r"), Path("o"), 2)
-    assert parse_args("x", ["--model", "resnet"]).model == "resnet"
+    assert parse_args(["--model", "resnet"]).model == "resnet"
     with pytest.raises(SystemExit):
-        parse_args("x", ["--model", "alexnet"])
+        parse_args(["--model", "alexnet"])
     assert "unknown model 'alexnet'; choose one of resnet, vgg" in capsys.readouterr().err
 
 

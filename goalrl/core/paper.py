@@ -8,6 +8,8 @@ layer (the recipes' kit, the study's report) reads the same numbers.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 STABILITY_BLOCKS = (4, 6, 10, 14)
 STACKING_BLOCKS = (2, 3, 4)
 
@@ -54,7 +56,7 @@ STACKING_OR = {"dqn": (0.70, 0.43, 0.03), "gdqn": (0.82, 0.76, 0.41),
 MLP_WIDTH = 64  # the paper's Q network: 2 hidden layers of 64 ReLU units
 
 
-def stability_value(table: dict[str, tuple[float, ...]], group: str) -> float | None:
+def stability_value(table: Mapping[str, tuple[float, ...]], group: str) -> float | None:
     """The number for ``group`` (e.g. "10B-2D-Uni") in a by-variant stability table, or None."""
     n, variant = group.split("B-", 1)
     if variant not in table:
@@ -62,7 +64,7 @@ def stability_value(table: dict[str, tuple[float, ...]], group: str) -> float | 
     return table[variant][STABILITY_BLOCKS.index(int(n))]
 
 
-def stacking_value(table: dict[str, tuple[float, ...]], variant: str, blocks: int) -> float | None:
+def stacking_value(table: Mapping[str, tuple[float, ...]], variant: str, blocks: int) -> float | None:
     """The number of ``variant`` at ``blocks`` blocks in a target-stacking table, or None."""
     return table[variant][STACKING_BLOCKS.index(blocks)] if variant in table else None
 

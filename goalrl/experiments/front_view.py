@@ -1,11 +1,14 @@
-"""The front-view ceiling: the best accuracy any reader of the front image can reach on a 3D group.
+"""The front-view ceiling of a 3D group: 100 % minus the share of its towers that fall only in depth.
 
 The camera looks along depth (y). A 3D tower that falls only in depth, i.e. one that stands when
 pybullet locks every block to the image plane (``PyBulletBackend(planar_lock=True)``: no motion
-along y, rotation about y only), gives no in-plane cue of its fall. A reader that calls every such
-tower stable and reads every other tower right scores ``1 - depth_only / n`` on a split of ``n``
-scenes: an upper estimate of what a front camera allows (occlusions may leak some depth, so it is
-not a proof). 2D groups have no depth motion, so they have no such cap ('-').
+along y, rotation about y only), shows its fall in the image plane no more than a stable tower
+does. The ceiling of a split of ``n`` scenes is ``1 - depth_only / n``: the share of towers that
+are stable or fall with some in-plane motion. Despite the name it is not a bound on what a reader
+of the front image can reach: the camera shows some depth (it looks down at 12 degrees, so top
+faces show, and perspective and occlusion tell depth too), and committed models beat it (4B-3D-NonUni
+73.6 % RGB against 72.4 % in results/stability_generalization; 4B-3D-Uni 87.5 % against 77.1 % in
+results/views-data). 2D groups have no depth motion, so they have no ceiling ('-').
 
 Each unstable scene is simulated once more from its record (``DIR/records/<id>.json``) with the
 dataset's own seconds and rate; results are cached in ``<runs>/front_view/<dataset>.json``, keyed

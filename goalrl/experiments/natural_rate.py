@@ -9,12 +9,12 @@ its splits are test scenes.
 
 Folder: ``<data-root>/stability-<scale>-<generator>-natural-n<N>-s<seed + 1>`` (N per scale in
 ``NATURAL_PER_GROUP``, ``FINGERPRINT_PER_GROUP`` under ``--fingerprint``; the generator is the
-recipe's ``--generator``); ``--natural-data DIR`` uses a folder as it is, ``--no-natural`` skips it.
+recipe's ``--generator``). The recipes make it with ``goalrl.experiments.stability``'s
+``ensure_natural_data``: ``--natural-data DIR`` uses a folder as it is, ``--no-natural`` skips it.
 """
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 from collections.abc import Sequence
@@ -22,23 +22,21 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.core.io import atomic_write_text
-from goalrl.towers.sampling import DEFAULT_GENERATOR, SCENE_GROUPS
+from goalrl.towers.sampling import DEFAULT_GENERATOR
 
 NATURAL_PER_GROUP = {"smoke": 4, "default": 100, "paper": 400}
 FINGERPRINT_PER_GROUP = 2  # natural-rate scenes per group under --fingerprint (one per split)
 SEED_OFFSET = 1  # the natural set's seed is the recipe's dataset seed + this
 EVAL_NAME = "eval_natural.json"
 
-__all__ = ["FINGERPRINT_PER_GROUP", "NATURAL_PER_GROUP", "add_natural_flags", "ensure_natural_data",
-           "evaluate_natural", "natural_cells", "natural_folder"]
+__all__ = ["FINGERPRINT_PER_GROUP", "NATURAL_PER_GROUP", "evaluate_natural", "natural_cells",
+           "natural_folder", "natural_per_group", "pooled_majority"]
 
 
-def add_natural_flags(p: argparse.ArgumentParser) -> None:
-    """``--natural-data DIR`` and ``--no-natural`` on a stability recipe's parser."""
-    p.add_argument("--natural-data", type=Path, default=None, metavar="DIR",
-                   help="natural-rate test set to use as it is (default: generated beside --data-root)")
-    p.add_argument("--no-natural", action="store_true",
-                   help="skip the natural-rate test set (its columns show '-')")
+def natural_per_group(scale: str, fingerprint: bool = False) -> int:
+    """Scenes per group of the natural-rate set of ``scale`` (``FINGERPRINT_PER_GROUP`` under
+    ``--fingerprint``)."""
+    return FINGERPRINT_PER_GROUP if fingerprint else NATURAL_PER_GROUP[scale]
 
 
 def natural_folder(
@@ -48,28 +46,6 @@ def natural_folder(
     group; None: the scale's ``NATURAL_PER_GROUP``)."""
     n = NATURAL_PER_GROUP[scale] if n is None else n
     return Path(data_root) / f"stability-{scale}-{generator}-natural-n{n}-s{seed + SEED_OFFSET}"
-
-
-def ensure_natural_data(args: argparse.Namespace, render_size: int) -> Path | None:
-    """The natural-rate test set of the recipe's scale and ``--generator`` (generated or resumed),
-    None with --no-natural."""
-    if args.no_natural:
-        return None
-    if args.natural_data is not None:
-        return Path(args.natural_data)
-    from goalrl.experiments.stability_data import simulation
-    from goalrl.towers.writer import GenerateConfig, generate
-
-    fingerprint = bool(getattr(args, "fingerprint", False))
-    generator = getattr(args, "generator", DEFAULT_GENERATOR)
-    n = FINGERPRINT_PER_GROUP if fingerprint else NATURAL_PER_GROUP[args.scale]
-    out = natural_folder(args.data_root, args.scale, args.seed, generator, n)
-    config = GenerateConfig(groups=SCENE_GROUPS, per_group=n, image_size=render_size,
-                            seed=args.seed + SEED_OFFSET, natural_rate=True, generator=generator,
-                            **simulation(fingerprint))
-    generate(out, config, workers=args.workers, executor=args.executor,
-             progress=not args.no_progress)
-    return out
 
 
 def evaluate_natural(run: Path, data: Path | None, groups: Sequence[str] | None) -> dict[str, Any] | None:
@@ -111,11 +87,17 @@ def natural_cells(report: dict[str, Any] | None, group: str | None = None) -> di
     if report is None:
         return {"natural": None, "natural majority": None}
     if group is None:
-        fracs, counts = report["stable_fraction_per_group"], report["n_per_group"]
-        stable = sum(fracs[g] * counts[g] for g in fracs) / sum(counts.values())
-        return {"natural": _pct(report["accuracy"]), "natural majority": _pct(max(stable, 1 - stable))}
+        return {"natural": _pct(report["accuracy"]), "natural majority": _pct(pooled_majority(report))}
     return {"natural": _pct(report["accuracy_per_group"][group]),
             "natural majority": _pct(report["majority_baseline_per_group"][group])}
+
+
+def pooled_majority(report: dict[str, Any]) -> float:
+    """Accuracy of always guessing the more common label of all the scenes of an accuracy report
+    (``goalrl.vision.predict.accuracy_report``), its groups pooled."""
+    fracs, counts = report["stable_fraction_per_group"], report["n_per_group"]
+    stable = sum(fracs[g] * counts[g] for g in fracs) / sum(counts.values())
+    return max(stable, 1.0 - stable)
 
 
 def _pct(x: float) -> float:
