@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 import goalrl.agents.trainer as trainer
-import goalrl.experiments.quickstart.tour as quickstart
+import goalrl.experiments.quickstart as quickstart
 from goalrl.cli import main
 from goalrl.core.folders import MARKER_NAME, folder_lock, write_marker
 
@@ -157,7 +157,7 @@ def test_quickstart_refuses_a_folder_that_is_not_its_own(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     ran: list[list[str]] = []
-    monkeypatch.setattr(quickstart, "_run", lambda args: ran.append(_listing(Path(args.out))) or 0)
+    monkeypatch.setattr(quickstart, "run", lambda args: ran.append(_listing(Path(args.out))) or 0)
     base = ["quickstart", "--scale", "smoke", "--no-progress", "--out"]
     mine, old, own = tmp_path / "mine", tmp_path / "demo-output", tmp_path / "own"
     for folder, name in ((mine, "notes.txt"), (old, "report.md"), (own, "report.md")):

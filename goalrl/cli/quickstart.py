@@ -17,6 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from goalrl.experiments.quickstart import run
+    """--out is new, empty or a quickstart's own (``goalrl-run.json``); the folder's lock is held
+    throughout."""
+    from goalrl.cli.run_folder import run_folder
+    from goalrl.experiments.quickstart import QUICKSTART_OWNED, run
 
-    return run(args)
+    with run_folder(args.out, None, "quickstart", QUICKSTART_OWNED):
+        return run(args)

@@ -4,6 +4,6 @@
 a recording) and ``report`` writes its HTML page with the figures of ``figures``.
 """
 
-from goalrl.experiments.quickstart.tour import run
+from goalrl.experiments.quickstart.tour import QUICKSTART_OWNED, run
 
-__all__ = ["run"]
+__all__ = ["QUICKSTART_OWNED", "run"]

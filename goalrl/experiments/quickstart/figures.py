@@ -32,9 +32,9 @@ def greedy_episode(run_dir: Path, seed: int) -> tuple[list[np.ndarray], np.ndarr
     """
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+    from goalrl.agents.evaluate import checkpoint_config
     from goalrl.agents.policy import load_policy
     from goalrl.envs.registry import make_env_from_config
-    from goalrl.experiments.evaluate import checkpoint_config
 
     actor = load_policy(run_dir, "best")
     cfg = checkpoint_config(run_dir, "best")

@@ -161,15 +161,8 @@ QUICKSTART_OWNED = ("report.md", "report.html", "summary.json", "towers", "visio
 
 
 def run(args: argparse.Namespace) -> int:
-    """``goalrl quickstart``: --out is new, empty or a quickstart's own (``goalrl-run.json``;
-    then each stage resumes or redoes its part); it holds the folder's lock throughout."""
-    from goalrl.cli.run_folder import run_folder
-
-    with run_folder(args.out, None, "quickstart", QUICKSTART_OWNED):
-        return _run(args)
-
-
-def _run(args: argparse.Namespace) -> int:
+    """The tour into ``args.out`` (the command line claims and locks the folder first:
+    ``goalrl.cli.quickstart``; each stage resumes or redoes its part)."""
     out = Path(args.out)
     scale, progress = SCALES[args.scale], not args.no_progress
     report = Report("goalrl quickstart")
