@@ -136,7 +136,7 @@ def test_cli_errors(argv: list[str], message: str, tmp_path: Path,
         (["--agent", "ppo"], "argument --agent: unknown agent 'ppo'; choose one of dqn, gdqn"),
         (["--reward", "dense"],
          "argument --reward: unknown reward 'dense'; choose one of distance, overlap, placement, sparse"),
-        (["--judge", "bullet"], "argument --judge: unknown backend 'bullet'; choose one of grid, pybullet, pymunk"),
+        (["--judge", "bullet"], "argument --judge: unknown backend 'bullet'; choose one of grid, mujoco, pybullet, pymunk"),
         (["--pool", "v3"], "argument --pool: unknown target pool 'v3'; choose one of v0, v1"),
     ],
 )

@@ -15,7 +15,7 @@ from goalrl.backends.pybullet3d import load_scene
 from goalrl.backends.pymunk2d import NOT_SINGLE_LAYER
 from goalrl.scene import Block, Scene
 
-NAMES = ["grid", "pymunk", "pybullet"]
+NAMES = ["grid", "pymunk", "pybullet", "mujoco"]
 SIZE = (3.0, 1.0, 1.0)  # the paper's 1 x 1 x 3 block, long side along x
 CUBE = (1.0, 1.0, 1.0)
 
@@ -137,10 +137,10 @@ def test_overlapping_scene_is_rejected(backend: Backend) -> None:
 
 
 def test_unknown_backend_lists_the_choices() -> None:
-    assert available_backends() == ["grid", "pybullet", "pymunk"]
+    assert available_backends() == ["grid", "mujoco", "pybullet", "pymunk"]
     with pytest.raises(ValueError) as err:
         make_backend("bullet")
-    assert str(err.value) == "unknown backend 'bullet'; choose one of grid, pybullet, pymunk"
+    assert str(err.value) == "unknown backend 'bullet'; choose one of grid, mujoco, pybullet, pymunk"
 
 
 def test_pymunk_refuses_3d_scenes() -> None:
@@ -198,7 +198,7 @@ def three_d_cases() -> dict[str, tuple[Scene, bool]]:
     }
 
 
-@pytest.mark.parametrize("name", ["grid", "pybullet"])
+@pytest.mark.parametrize("name", ["grid", "pybullet", "mujoco"])
 @pytest.mark.parametrize("case", sorted(three_d_cases()))
 def test_3d_known_answers(name: str, case: str) -> None:
     scene, stable = three_d_cases()[case]
@@ -224,7 +224,7 @@ def test_load_scene_builds_ground_and_boxes_in_block_order() -> None:
         p.disconnect(client)
 
 
-@pytest.mark.parametrize("name", ["pymunk", "pybullet"])
+@pytest.mark.parametrize("name", ["pymunk", "pybullet", "mujoco"])
 def test_final_poses_come_back(name: str) -> None:
     stands = make_backend(name).check_stability(column(3))
     assert stands.extra["final_centers"].shape == (3, 3)

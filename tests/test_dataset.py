@@ -219,7 +219,7 @@ BAD = [
     (["--image-size", "1024"], "image size must be an integer from 32 to 800 px, got 1024"),
     (["--workers", "0"], "workers must be a positive integer (at most 4096), got 0"),
     (["--executor", "dask"], "unknown executor 'dask'; choose local or ray"),
-    (["--backend", "ode"], "argument --backend: unknown backend 'ode'; choose one of grid, pybullet, pymunk"),
+    (["--backend", "ode"], "argument --backend: unknown backend 'ode'; choose one of grid, mujoco, pybullet, pymunk"),
     (["--backend", "grid"], "backend 'grid' does not simulate motion, so it gives no after-simulation "
                             "frame; use a simulating one such as pybullet or pymunk"),
     (["--backend", "pymunk", "--groups", "4B-3D-Uni"],

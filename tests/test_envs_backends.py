@@ -13,7 +13,7 @@ from goalrl.envs import TargetStackingEnv
 from goalrl.envs.blocks import scene_of
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, POOLS
 
-PHYSICS = ["pymunk", "pybullet"]
+PHYSICS = ["pymunk", "pybullet", "mujoco"]
 PAPER_POOLS = list({t: None for v in sorted(POOLS) for n in (2, 3, 4) for t in POOLS[v][n]})  # v0, v1
 
 

@@ -214,7 +214,7 @@ def test_errors() -> None:
         _step(env, torch.tensor([0, 3]))
     with pytest.raises(ValueError, match="unknown reward 'dense'; choose one of distance, overlap, placement, sparse"):
         TargetStackingEnv(reward="dense")
-    with pytest.raises(ValueError, match="unknown backend 'bullet'; choose one of grid, pybullet, pymunk"):
+    with pytest.raises(ValueError, match="unknown backend 'bullet'; choose one of grid, mujoco, pybullet, pymunk"):
         TargetStackingEnv(backend="bullet")
     with pytest.raises(ValueError, match="no target pool for n_blocks=7; choose one of 2, 3, 4, 5, 6"):
         TargetStackingEnv(n_blocks=7)

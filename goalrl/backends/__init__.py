@@ -1,4 +1,4 @@
-"""Physics backends: the only package that imports pymunk or pybullet.
+"""Physics backends: the only package that imports pymunk, pybullet or mujoco.
 
 ``TAU_RELATIVE`` and ``default_tau`` are the stability threshold tau every backend, the dataset
 writer and the robot use: a block that moves more than tau (``TAU_RELATIVE`` times the scene's

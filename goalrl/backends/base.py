@@ -68,6 +68,7 @@ BACKENDS: Registry[Callable[..., Backend]] = Registry("backend", {
     "grid": "goalrl.backends.grid:GridBackend",
     "pymunk": "goalrl.backends.pymunk2d:PymunkBackend",
     "pybullet": "goalrl.backends.pybullet3d:PyBulletBackend",
+    "mujoco": "goalrl.backends.mujoco3d:MuJoCoBackend",
 })
 
 
@@ -82,5 +83,5 @@ def available_backends() -> list[str]:
 
 
 def make_backend(name: str, **options: Any) -> Backend:
-    """Create a backend by name ("grid", "pymunk", "pybullet"); options go to its constructor."""
+    """Create a backend by name ("grid", "pymunk", "pybullet", "mujoco"); options go to its constructor."""
     return BACKENDS.get(name)(**options)
