@@ -151,10 +151,16 @@ def make_logger(cfg: TrainConfig, out: Path) -> Any:
         from torchrl.record.loggers import TensorboardLogger
 
         return TensorboardLogger(exp_name=METRICS_DIR, log_dir=str(out))
+    import inspect
+
     from torchrl.record.loggers import WandbLogger
 
+    # TorchRL >= 0.15 logs the Python packages as config["env"], over the run's own "env" (the
+    # environment's name): keep the run's config whole.
+    takes = inspect.signature(WandbLogger.__init__).parameters
+    quiet = {"log_env_packages": False} if "log_env_packages" in takes else {}
     return WandbLogger(exp_name=run_title(cfg), save_dir=str(out), project="goalrl",
-                       config=cfg.to_dict())
+                       config=cfg.to_dict(), **quiet)
 
 
 def log_epoch(logger: Any, row: dict[str, Any]) -> None:
@@ -219,6 +225,8 @@ def train(
     ).to(device)
     history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress, logger,
                           state=state, clock=clock)
+    if logger is not None:  # TensorBoard: flush and close the event file; W&B: finish the run
+        logger.close()
     wall, cpu = clock.wall(), clock.cpu()
     if cfg.record:
         _record(cfg, out, test_env, shape)
