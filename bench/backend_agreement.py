@@ -8,13 +8,26 @@ printed with its geometry (blocks as orient@(row, col) and the grid) and written
 bench/results/backend_agreement.json.
 
     nice -n 10 .venv/bin/python bench/backend_agreement.py --random 10000
+
+``--towers N`` (issue 38) asks the same of the paper's towers instead: N towers of every one of
+the 16 scene groups (``goalrl.towers.sample_tower``, seed ``--seed``) labelled by every engine in
+``--engines`` (pymunk on the 2D groups only) with the default check (2 s at 1000 Hz, early exit);
+per group the agreement of every pair, the towers where any two disagree sorted by how close to a
+knife edge they are (``goalrl.backends.grid.equilibrium_margin``), and towers per CPU-second of
+every engine; JSON with provenance in bench/results/tower_agreement.json:
+
+    nice -n 10 .venv/bin/python bench/backend_agreement.py --towers 200 --workers 2
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import resource
 import time
+from importlib.metadata import version
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +51,10 @@ from goalrl.envs.blocks import (
 from goalrl.envs.targets import DEFAULT_GRID_SIZE, TARGET_POOLS
 
 RESULTS = Path(__file__).parent / "results" / "backend_agreement.json"
+TOWER_RESULTS = Path(__file__).parent / "results" / "tower_agreement.json"
 BACKENDS = ("grid", "pymunk", "pybullet")
+TOWER_ENGINES = ("grid", "pymunk", "pybullet", "mujoco")
+ENGINE_PACKAGES = {"pymunk": "pymunk", "pybullet": "pybullet", "mujoco": "mujoco"}
 
 
 def pool_structures(grid_size: tuple[int, int]) -> list[tuple[str, list[int]]]:
@@ -178,13 +194,159 @@ def _kinds(rows: list[dict]) -> dict[str, int]:
     return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
 
+# --- the paper's towers (issue 38) -------------------------------------------------------------
+
+
+def tower(group: str, seed: int, index: int):
+    """Tower ``index`` of ``group``: the same scene in every process (its own generator)."""
+    from goalrl.towers.sampling import sample_tower, scene_rng
+
+    return sample_tower(group, scene_rng(seed, group, index))
+
+
+def applies(engine: str, group: str) -> bool:
+    """pymunk simulates single-layer (2D) scenes only."""
+    return engine != "pymunk" or "-2D-" in group
+
+
+def label_job(job: tuple[str, str, int, int]) -> dict:
+    """Label towers 0..n-1 of one group with one engine; CPU and wall seconds of the labelling."""
+    engine, group, n, seed = job
+    set_threads(1)
+    backend = make_backend(engine)
+    scenes = [tower(group, seed, i) for i in range(n)]
+    stable, disp, reasons = [], [], []
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for scene in scenes:
+        r = backend.check_stability(scene)
+        stable.append(bool(r.stable))
+        disp.append(round(float(r.max_displacement), 5))
+        reasons.append(r.stop_reason)
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    backend.close()
+    return {"engine": engine, "group": group, "stable": stable, "max_displacement": disp,
+            "stop_reasons": reasons, "cpu_s": cpu, "wall_s": wall}
+
+
+def _cost(job: tuple[str, str, int, int]) -> float:
+    """Rough relative cost, so the pool starts the long jobs first."""
+    engine, group, n, _ = job
+    per = {"grid": 0.01, "pymunk": 0.1, "pybullet": 1.0, "mujoco": 0.3}.get(engine, 1.0)
+    return per * n * int(group.split("B-")[0])
+
+
+def tower_agreement(engines: tuple[str, ...], per_group: int, seed: int, workers: int) -> dict:
+    """Every engine on ``per_group`` towers of every scene group: labels, agreement, disagreements."""
+    from goalrl.backends.grid import analytic_stable, contact_kind, equilibrium_margin
+    from goalrl.towers.sampling import SCENE_GROUPS
+
+    jobs = [(e, g, per_group, seed) for g in SCENE_GROUPS for e in engines if applies(e, g)]
+    jobs.sort(key=_cost, reverse=True)
+    with get_context("spawn").Pool(workers) as pool:
+        done = list(tqdm(pool.imap_unordered(label_job, jobs), total=len(jobs), desc="engine x group"))
+    runs = {(d["engine"], d["group"]): d for d in done}
+    groups: dict[str, dict] = {}
+    disagree: list[dict] = []
+    for g in SCENE_GROUPS:
+        here = [e for e in engines if applies(e, g)]
+        pairs = {f"{a}-{b}": sum(x == y for x, y in zip(runs[a, g]["stable"], runs[b, g]["stable"],
+                                                        strict=True)) / per_group
+                 for a, b in itertools.combinations(here, 2)}
+        groups[g] = {
+            "engines": here,
+            "stable_fraction": {e: sum(runs[e, g]["stable"]) / per_group for e in here},
+            "pair_agreement": pairs,
+            "towers_per_cpu_s": {e: round(per_group / max(runs[e, g]["cpu_s"], 1e-9), 1) for e in here},
+            "towers_per_wall_s": {e: round(per_group / max(runs[e, g]["wall_s"], 1e-9), 1) for e in here},
+        }
+        for i in range(per_group):
+            labels = {e: runs[e, g]["stable"][i] for e in here}
+            if len(set(labels.values())) > 1:
+                scene = tower(g, seed, i)
+                margin = equilibrium_margin(scene)
+                disagree.append({
+                    "group": g, "index": i, "margin_m": None if margin is None else round(margin, 6),
+                    "kind": contact_kind(scene), "grid_rule": analytic_stable(scene)[1],
+                    "labels": labels,
+                    "max_displacement_m": {e: runs[e, g]["max_displacement"][i] for e in here if e != "grid"},
+                })
+    disagree.sort(key=lambda r: (r["margin_m"] is None, abs(r["margin_m"] or 0.0)))
+    overall = {}
+    for a, b in itertools.combinations(engines, 2):
+        for depth in ("2D", "3D"):
+            gs = [g for g in SCENE_GROUPS if f"-{depth}-" in g and applies(a, g) and applies(b, g)]
+            if gs:
+                overall[f"{a}-{b} {depth}"] = sum(groups[g]["pair_agreement"][f"{a}-{b}"] for g in gs) / len(gs)
+    return {"groups": groups, "overall_pair_agreement": overall, "disagreements": disagree,
+            "disagreement_count": len(disagree)}
+
+
+def print_towers(report: dict, engines: tuple[str, ...]) -> None:
+    pairs = [f"{a}-{b}" for a, b in itertools.combinations(engines, 2)]
+    print("\n## agreement per group (fraction of towers with equal labels)\n")
+    print("| group | " + " | ".join(pairs) + " |")
+    print("|---|" + "---|" * len(pairs))
+    for g, row in report["groups"].items():
+        cells = [f"{row['pair_agreement'][p]:.3f}" if p in row["pair_agreement"] else "-" for p in pairs]
+        print(f"| {g} | " + " | ".join(cells) + " |")
+    print("\n## towers per CPU-second\n")
+    print("| group | " + " | ".join(engines) + " |")
+    print("|---|" + "---|" * len(engines))
+    for g, row in report["groups"].items():
+        cells = [f"{row['towers_per_cpu_s'][e]:.1f}" if e in row["towers_per_cpu_s"] else "-" for e in engines]
+        print(f"| {g} | " + " | ".join(cells) + " |")
+    print(f"\n{report['disagreement_count']} towers with disagreeing labels; the closest to a knife edge:")
+    for r in report["disagreements"][:20]:
+        labels = " ".join(f"{e}={'S' if v else 'U'}" for e, v in r["labels"].items())
+        print(f"  {r['group']} #{r['index']}: margin {r['margin_m']} m [{r['kind']}, grid {r['grid_rule']}] {labels}")
+
+
+def towers_main(args: argparse.Namespace) -> None:
+    from goalrl.backends.base import BACKENDS as REGISTRY
+    from goalrl.core.provenance import provenance
+
+    engines = tuple(args.engines)
+    for e in engines:
+        REGISTRY.get(e)  # the engine modules join the provenance's code record
+    start = time.perf_counter()
+    report = tower_agreement(engines, args.towers, args.seed, args.workers)
+    print_towers(report, engines)
+    report = {
+        "benchmark": "tower_agreement", "seed": args.seed, "towers_per_group": args.towers,
+        "engines": list(engines), "check": "default: 2 s at 1000 Hz, tau = 0.1 x smallest block "
+        "dimension, early exit", "workers": args.workers,
+        "engine_versions": {e: version(ENGINE_PACKAGES[e]) for e in engines if e in ENGINE_PACKAGES},
+        **report,
+        "wall_time_s": round(time.perf_counter() - start, 1),
+        "driver_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "provenance": provenance(cells=False),
+    }
+    out = args.out or TOWER_RESULTS
+    atomic_write_text(out, json.dumps(report, indent=2))
+    print(f"wrote {out}")
+
+
 def main() -> None:
+    global BACKENDS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=10000, help="random placements to add")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"default {RESULTS} (--towers: {TOWER_RESULTS})")
+    parser.add_argument("--engines", type=lambda v: v.split(","), default=None,
+                        help=f"comma-separated backends (default {','.join(BACKENDS)}; --towers: "
+                        f"{','.join(TOWER_ENGINES)})")
+    parser.add_argument("--towers", type=int, default=None,
+                        help="judge N towers of every scene group instead of stacking structures")
+    parser.add_argument("--workers", type=int, default=1, help="processes (--towers)")
     args = parser.parse_args()
     set_threads(1)
+    if args.towers is not None:
+        args.engines = args.engines or list(TOWER_ENGINES)
+        towers_main(args)
+        return
+    BACKENDS = tuple(args.engines or BACKENDS)
+    args.out = args.out or RESULTS
     grid_size = DEFAULT_GRID_SIZE
     start = time.perf_counter()
     played = random_structures(args.random, args.seed)

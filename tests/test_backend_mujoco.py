@@ -169,3 +169,26 @@ def test_stacking_training_judged_by_mujoco(tmp_path: Path) -> None:
     res = train(cfg, tmp_path, progress=False)
     assert set(res["final_judged"]) == {"mujoco", "grid"} and res["config"]["judge"] == "mujoco"
     assert all(j["episodes"] >= 1 for j in res["final_judged"].values())
+
+
+def test_equilibrium_margin_measures_how_far_from_a_knife_edge() -> None:
+    from goalrl.backends.grid import equilibrium_margin
+
+    assert equilibrium_margin(harmonic(4, 1.06)) == support_margin(harmonic(4, 1.06))  # a tree
+    pillars = (Block((-1.0, 0, 0.5), (1, 1, 1)), Block((0.2, 0, 0.5), (0.4, 1, 1)))
+    bridge = {x: Scene((*pillars, Block((x, 0, 1.5), (3, 1, 1)))) for x in (0.3, 0.5)}
+    assert equilibrium_margin(bridge[0.3]) == pytest.approx(0.1, abs=1e-5)  # 0.1 m inside 0.4
+    assert equilibrium_margin(bridge[0.5]) == pytest.approx(-0.1, abs=1e-5)  # 0.1 m past it
+    assert equilibrium_margin(Scene()) is None
+
+
+def test_contact_kind_names_how_blocks_touch() -> None:
+    from goalrl.backends.grid import contact_kind
+
+    base = Block((0, 0, 0.5), (3, 1, 1))
+    assert contact_kind(harmonic(4, 1.0)) == "tree"
+    assert contact_kind(Scene((base, Block((3.0, 0, 0.5), (3, 1, 1))))) == "side contact"
+    assert contact_kind(Scene((base, Block((3.5, 0, 0.5), (3, 1, 1)),
+                               Block((1.75, 0, 1.5), (3, 1, 1))))) == "multi support"
+    assert contact_kind(Scene((Block((0, 0, 1.5), (3, 1, 1)),))) == "floating"
+    assert contact_kind(Scene()) == "empty"

@@ -121,10 +121,16 @@ def _split(
     return [(left[1], force * share, left[2]), (right[0], force * (1 - share), right[2])]
 
 
-def equilibrium_lp(boxes: Boxes, contacts: list[Contact], scale: float, planar: bool) -> bool:
-    """True when frictional contact forces exist that hold every block in static equilibrium."""
+def equilibrium_lp(
+    boxes: Boxes, contacts: list[Contact], scale: float, planar: bool, margin: float | None = None
+) -> bool:
+    """True when frictional contact forces exist that hold every block in static equilibrium.
+
+    ``margin`` (m): every contact region shrunk by this much on each side (negative: grown) before
+    the forces are placed at its corners; default ``EDGE_MARGIN * scale``, the label's own."""
     dims = (0, 2) if planar else (0, 1, 2)
-    columns, points, owners = _generators(contacts, dims, EDGE_MARGIN * scale)
+    margin = EDGE_MARGIN * scale if margin is None else margin
+    columns, points, owners = _generators(contacts, dims, margin)
     if not columns:
         return False
     a_eq = _equilibrium_matrix(boxes, dims, np.array(columns), np.array(points), owners, scale)

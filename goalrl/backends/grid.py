@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from goalrl.backends._analytic import decide, support_margins
+from goalrl.backends._analytic import decide, equilibrium_lp, support_margins
 from goalrl.backends._contacts import boxes_of, find_contacts
 from goalrl.backends._monitor import default_tau, empty_result, scene_scale, validate_run_args
 from goalrl.backends.base import DEFAULT_HZ, DEFAULT_SECONDS, StabilityResult, register_backend
@@ -50,6 +50,59 @@ def support_margin(scene: Scene) -> float | None:
     if sorted(c.b for c in vertical) != list(range(len(scene))):
         return None
     return float(support_margins(boxes, vertical).min())
+
+
+def contact_kind(scene: Scene) -> str:
+    """How a scene's blocks touch: "side contact" (some block touches another side by side, where
+    the equilibrium LP may hold it by friction pre-loaded sideways), "multi support" (some block
+    rests on several bodies), "floating" (some block rests on nothing), else "tree" (every block
+    on one body: the support rule is exact). "empty" for no blocks. For analysis and benchmarks."""
+    if not len(scene):
+        return "empty"
+    contacts = find_contacts(boxes_of(scene), CONTACT_TOL * scene_scale(scene))
+    if any(c.axis != 2 for c in contacts):
+        return "side contact"
+    supporters = np.bincount([c.b for c in contacts], minlength=len(scene))
+    if (supporters == 0).any():
+        return "floating"
+    return "tree" if (supporters == 1).all() else "multi support"
+
+
+def equilibrium_margin(scene: Scene, bound: float = 0.5, iterations: int = 24) -> float | None:
+    """How far (m) from a knife edge a scene is by the equilibrium LP: the largest shrink of every
+    contact region (on each side) that leaves forces in equilibrium, negative when the regions
+    must grow by that much first; ``support_margin`` for trees without side contacts (where the
+    two agree), else found by bisection to ``bound`` x 2^-``iterations`` smallest block dimensions.
+
+    Clipped to +-``bound`` smallest block dimensions; None for an empty scene or when a block
+    touches nothing (floating: no growth of contact regions helps). For analysis and benchmarks.
+    """
+    if not len(scene):
+        return None
+    boxes = boxes_of(scene)
+    scale = scene_scale(scene)
+    contacts = find_contacts(boxes, CONTACT_TOL * scale)
+    if all(c.axis == 2 for c in contacts):  # no side contact: a tree's margin is the support rule's
+        tree = support_margin(scene)
+        if tree is not None:
+            return tree
+    touched = {c.b for c in contacts} | {c.a for c in contacts}
+    if not set(range(len(scene))) <= touched:
+        return None
+    planar = scene.is_single_layer()
+
+    def holds(m: float) -> bool:
+        return equilibrium_lp(boxes, contacts, scale, planar, margin=m)
+
+    lo, hi = -bound * scale, bound * scale
+    if holds(hi):
+        return hi
+    if not holds(lo):
+        return lo
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 @register_backend("grid")
