@@ -4,6 +4,7 @@
     python -m goalrl.results --render-md          # rewrite results/*.md from their JSON
     python -m goalrl.results --check [--no-replay] [--budget S] [--replay-all] [--only NAME ...]
     python -m goalrl.results --record-fingerprint results/NAME.json [...]
+    python -m goalrl.results --annotate results/NAME.json "a correction of its notes"
 
 ``--check`` verifies each results file by its code hash or, where the code changed, by replaying
 its behaviour fingerprint (``goalrl.core.results_check``); ``--record-fingerprint`` takes a file's
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from goalrl.core.fingerprint import BUDGET_S
 from goalrl.core.replay import ReplayError, record_fingerprint
-from goalrl.core.results import RESULTS_DIR, render_md, update_readme
+from goalrl.core.results import RESULTS_DIR, annotate, render_md, update_readme
 from goalrl.core.results_check import CheckOptions, check_results
 
 
@@ -35,6 +36,9 @@ def parser() -> argparse.ArgumentParser:
     mode.add_argument("--record-fingerprint", type=Path, nargs="+", metavar="FILE",
                       help="replay these results files' recipes at the fingerprint budget and store "
                            "the outputs as their baseline (refused for a file that has one)")
+    mode.add_argument("--annotate", nargs=2, metavar=("FILE", "TEXT"),
+                      help="add a dated correction of a results file's notes (its numbers, notes "
+                           "and provenance stay as the run wrote them)")
     p.add_argument("--results", type=Path, default=RESULTS_DIR, help="folder of the results files")
     p.add_argument("--root", type=Path, default=Path("."),
                    help="the checkout whose files the recorded paths name")
@@ -66,6 +70,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         check = check_results(args.root / args.results, args.root, options)
         print("\n".join([*check.lines, check.summary()]))
         return 1 if check.failures else 0
+    if args.annotate:
+        try:
+            entry = annotate(args.root / args.annotate[0], args.annotate[1])
+        except (ValueError, OSError) as exc:
+            p.error(str(exc))
+        print(f"{args.annotate[0]}: annotated ({entry['time_utc']})")
+        return 0
     if args.record_fingerprint:
         return _record(args.record_fingerprint, args.root.resolve(), args.budget)
     if args.render_md:

@@ -191,3 +191,19 @@ def test_the_table_keeps_the_recipes_column_order(tmp_path: Path) -> None:
     assert json.loads(js.read_text())["columns"] == ["tables' camera", "16 m window", "ceiling"]
     assert ("|  | tables' camera (ours) | tables' camera (paper) | 16 m window (ours) | "
             "ceiling (ours) |") in md.read_text()
+
+
+def test_an_annotation_corrects_the_notes_and_keeps_the_run(tmp_path: Path, capsys) -> None:
+    js = _write(tmp_path, notes="the ceiling is a bound")
+    before = json.loads(js.read_text())
+    assert main(["--annotate", str(js), "the ceiling is no bound", "--root", "/"]) == 0
+    after = json.loads(js.read_text())
+    assert after["annotations"][0]["text"] == "the ceiling is no bound"
+    assert {k: v for k, v in after.items() if k != "annotations"} == before  # the run's record
+    md = js.with_suffix(".md").read_text()
+    assert "the ceiling is a bound" in md
+    assert "Annotations, added after the run (they correct its notes; the numbers are the run's): (1, " in md
+    assert md.index("the ceiling is a bound") < md.index("the ceiling is no bound")
+    with pytest.raises(SystemExit):
+        main(["--annotate", str(js), "  ", "--root", "/"])
+    assert "an annotation needs a text" in capsys.readouterr().err

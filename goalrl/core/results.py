@@ -14,6 +14,7 @@ each results file against today's code, by its code hash or by replaying its beh
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,10 +91,33 @@ def render(data: dict[str, Any], heading: str = "#") -> str:
     lines = [f"{heading} {data['title']}", "", table(rows, data.get("columns")), "", run_line(data)]
     if data.get("notes"):
         lines += ["", data["notes"]]
+    if data.get("annotations"):
+        lines += ["", annotations_text(data["annotations"])]
     if any(m in SR_COLUMNS for m in _metrics(rows)):
         lines += ["", SR_NOTE]
     lines += ["", provenance_line(data)]
     return "\n".join(lines) + "\n"
+
+
+def annotations_text(annotations: Sequence[dict[str, Any]]) -> str:
+    """The corrections added to a file's notes after its run (``annotate``), dated."""
+    items = " ".join(f"({i}, {a['time_utc'][:10]}) {a['text']}" for i, a in
+                     enumerate(annotations, 1))
+    return f"Annotations, added after the run (they correct its notes; the numbers are the run's): {items}"
+
+
+def annotate(path: Path | str, text: str) -> dict[str, Any]:
+    """Add a dated correction of the notes to the results file ``path`` (JSON and markdown); the
+    numbers, notes and provenance stay as the run wrote them. The entry added."""
+    path = Path(path)
+    data = _load(path)
+    if not text.strip():
+        raise ValueError("an annotation needs a text")
+    entry = {"time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "text": text.strip()}
+    data["annotations"] = [*data.get("annotations", []), entry]
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=float))
+    atomic_write_text(path.with_suffix(".md"), render(data))
+    return entry
 
 
 def table(rows: Sequence[Row], columns: Sequence[str] | None = None) -> str:
