@@ -281,20 +281,21 @@ def tower_agreement(engines: tuple[str, ...], per_group: int, seed: int, workers
             "disagreement_count": len(disagree)}
 
 
+def _group_table(report: dict, key: str, columns: list[str] | tuple[str, ...], fmt: str) -> None:
+    """A markdown table of ``report["groups"][g][key][column]`` per group ('-' where absent)."""
+    print("| group | " + " | ".join(columns) + " |")
+    print("|---|" + "---|" * len(columns))
+    for g, row in report["groups"].items():
+        cells = [fmt.format(row[key][c]) if c in row[key] else "-" for c in columns]
+        print(f"| {g} | " + " | ".join(cells) + " |")
+
+
 def print_towers(report: dict, engines: tuple[str, ...]) -> None:
     pairs = [f"{a}-{b}" for a, b in itertools.combinations(engines, 2)]
     print("\n## agreement per group (fraction of towers with equal labels)\n")
-    print("| group | " + " | ".join(pairs) + " |")
-    print("|---|" + "---|" * len(pairs))
-    for g, row in report["groups"].items():
-        cells = [f"{row['pair_agreement'][p]:.3f}" if p in row["pair_agreement"] else "-" for p in pairs]
-        print(f"| {g} | " + " | ".join(cells) + " |")
+    _group_table(report, "pair_agreement", pairs, "{:.3f}")
     print("\n## towers per CPU-second\n")
-    print("| group | " + " | ".join(engines) + " |")
-    print("|---|" + "---|" * len(engines))
-    for g, row in report["groups"].items():
-        cells = [f"{row['towers_per_cpu_s'][e]:.1f}" if e in row["towers_per_cpu_s"] else "-" for e in engines]
-        print(f"| {g} | " + " | ".join(cells) + " |")
+    _group_table(report, "towers_per_cpu_s", engines, "{:.1f}")
     print(f"\n{report['disagreement_count']} towers with disagreeing labels; the closest to a knife edge:")
     for r in report["disagreements"][:20]:
         labels = " ".join(f"{e}={'S' if v else 'U'}" for e, v in r["labels"].items())

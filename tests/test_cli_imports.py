@@ -1,4 +1,4 @@
-"""The command line builds its parser without the heavy packages: ``goalrl --help`` stays fast,
+"""The command lines build their parsers without the heavy packages: ``goalrl --help`` stays fast,
 and no handler's engine or learning stack is imported before that handler runs. A fresh
 interpreter, since this test process has imported them all."""
 
@@ -8,20 +8,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
-HEAVY = ("torch", "torchrl", "tensordict", "pybullet", "pymunk", "cv2", "rerun")
+HEAVY = ("torch", "torchrl", "tensordict", "pybullet", "pymunk", "mujoco", "cv2", "rerun")
 
 
-def test_building_the_cli_parser_imports_no_heavy_package() -> None:
-    code = ("import sys\nfrom goalrl.cli import build_parser\nbuild_parser()\n"
-            f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))")
-    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
-                          check=True)
-    assert done.stdout.strip() == ""
-
-
-def test_the_results_cli_imports_no_heavy_package() -> None:
-    code = ("import sys\nfrom goalrl.results import parser\nparser()\n"
+@pytest.mark.parametrize("build", ["from goalrl.cli import build_parser as make",
+                                   "from goalrl.results import parser as make"])
+def test_building_a_cli_parser_imports_no_heavy_package(build: str) -> None:
+    code = (f"import sys\n{build}\nmake()\n"
             f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
                           check=True)

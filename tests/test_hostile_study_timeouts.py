@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import select
 import socket
-import threading
 import time
 from collections.abc import Iterator
 
 import pytest
-import uvicorn
+from live_server import serving
 from test_study import make_study
 
 from goalrl.cli.study import BODY_TIMEOUT_S, HEADER_TIMEOUT_S, listen, server_config
@@ -29,24 +28,10 @@ MARGIN = 1.5  # s allowed past it for the close to reach the client
 
 @pytest.fixture(scope="module")
 def port(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
-    sock = listen("127.0.0.1", 0)
-    port = sock.getsockname()[1]
-    app = create_app(make_study(tmp_path_factory.mktemp("study")),
-                     allowed_hosts=[f"127.0.0.1:{port}"])
-    server = uvicorn.Server(server_config(app, header_timeout=TIMEOUT))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    try:
-        for _ in range(500):
-            if server.started:
-                break
-            time.sleep(0.01)
-        assert server.started
+    study = make_study(tmp_path_factory.mktemp("study"))
+    with serving(listen("127.0.0.1", 0), lambda port: server_config(
+            create_app(study, allowed_hosts=[f"127.0.0.1:{port}"]), header_timeout=TIMEOUT)) as port:
         yield port
-    finally:
-        server.should_exit = True
-        thread.join(timeout=5)
-        sock.close()
 
 
 def get(port: int, path: str = "/api/choices") -> bytes:

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import uvicorn
 from fastapi.testclient import TestClient
+from live_server import serving
 from test_study import make_study
 
 from goalrl.cli.study import listen
@@ -335,23 +336,11 @@ def test_a_folder_swapped_in_after_startup_is_not_followed(tmp_path: Path) -> No
 @pytest.fixture
 def live(tmp_path: Path) -> Iterator[tuple[str, int]]:
     """The app under uvicorn on 127.0.0.1 (a free port) in a thread; yields (host, port)."""
-    sock = listen("127.0.0.1", 0)
-    port = sock.getsockname()[1]
-    app = create_app(make_study(tmp_path), allowed_hosts=[f"127.0.0.1:{port}", f"localhost:{port}"])
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    try:
-        for _ in range(500):
-            if server.started:
-                break
-            threading.Event().wait(0.01)
-        assert server.started
+    study = make_study(tmp_path)
+    with serving(listen("127.0.0.1", 0), lambda port: uvicorn.Config(
+            create_app(study, allowed_hosts=[f"127.0.0.1:{port}", f"localhost:{port}"]),
+            log_level="warning")) as port:
         yield "127.0.0.1", port
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
-        sock.close()
 
 
 def post_head(port: int, *extra: str) -> bytes:
