@@ -36,6 +36,35 @@ from goalrl.core.provenance import digest as code_digest
 _GENERATOR_IN_DATA = {"-column-": "column"}
 
 
+@dataclass(frozen=True)
+class ChangedDefault:
+    """A recipe default that changed after results files were recorded: a file whose fingerprint
+    baseline was taken before ``since`` (UTC, ISO) and whose replay arguments do not name ``flag``
+    is replayed with ``flag value``, the setting its run had (its recorded command stays as run)."""
+
+    flag: str
+    value: str
+    recipe_prefix: str
+    since: str
+
+
+CHANGED_DEFAULTS = (
+    # the stability recipes' camera: "fixed" until the group camera (goalrl.towers.framing)
+    ChangedDefault("--camera", "fixed", "recipes/stability_", "2026-12-22T02:00:00Z"),
+)
+
+
+def entry_args(entry: dict[str, Any]) -> list[str]:
+    """A fingerprint entry's replay arguments, with the ``CHANGED_DEFAULTS`` its baseline predates."""
+    args = list(entry["args"])
+    taken = str((entry.get("baseline") or {}).get("time_utc") or "")
+    for change in CHANGED_DEFAULTS:
+        named = any(a.split("=", 1)[0] == change.flag for a in args)
+        if entry["recipe"].startswith(change.recipe_prefix) and taken < change.since and not named:
+            args += [change.flag, change.value]
+    return args
+
+
 class ReplayError(RuntimeError):
     """A replay that did not give outputs: it failed, or ran past its budget (message says)."""
 

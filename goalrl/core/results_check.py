@@ -23,7 +23,7 @@ from typing import Any
 
 from goalrl.core.fingerprint import BUDGET_S, first_difference
 from goalrl.core.provenance import code_changes
-from goalrl.core.replay import ReplayError, replay, store_verified, verified_record
+from goalrl.core.replay import ReplayError, entry_args, replay, store_verified, verified_record
 from goalrl.core.results import LEGACY_FILE, NO_PROVENANCE, RESULTS_DIR
 
 
@@ -138,7 +138,7 @@ def _check_changed(path: Path, data: dict[str, Any], changed: list[str], root: P
 def _replay_and_compare(path: Path, data: dict[str, Any], entry: dict[str, Any], root: Path,
                         out: Check, opts: CheckOptions) -> None:
     try:
-        got = replay(entry["recipe"], list(entry["args"]), data["name"], root, opts.budget_s)
+        got = replay(entry["recipe"], entry_args(entry), data["name"], root, opts.budget_s)
     except (ReplayError, OSError) as exc:
         out.fail(f"{path}: {exc}")
         return
