@@ -63,6 +63,14 @@ def test_versions_pick_pools_and_time_limits() -> None:
     assert gym.make("goalrl/GridNavigation-v0", size=7, max_steps=5).unwrapped.core.max_steps == 5
 
 
+def test_unseen_versions_pick_the_split() -> None:
+    from goalrl.envs.random_targets import random_pool
+
+    for version, split_by in (("v1", "shape"), ("v0", "grid")):
+        core = gym.make(f"goalrl/TargetStackingUnseen-{version}", n_blocks=2, split="test").unwrapped.core
+        assert core.split_by == split_by and core.pool == random_pool(2, "test", split_by=split_by)
+
+
 def test_a_failed_step_reaches_no_relabelled_goal() -> None:
     env = gym.make("goalrl/TargetStacking-v1", n_blocks=2).unwrapped
     env.reset(seed=0)

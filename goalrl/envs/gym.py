@@ -27,6 +27,11 @@ Version History (docs/envs.md has the table):
   event in both ids: a spawn is never scored and a failed step scores 0 (before, the distance reward
   paid +1 for a collapse and -1 for a correct placement); sparse rewards are unchanged.
   ``compute_reward`` raises for placement (release events are not in the grids).
+* ``goalrl/TargetStackingUnseen-v0``: the stacking env on the random structures of
+  ``goalrl.envs.random_targets`` (ours), split into train / held out by a hash of the absolute
+  grid (``split_by="grid"``; a held-out structure is often a training one shifted or mirrored).
+* ``goalrl/TargetStackingUnseen-v1``: the targets changed: split by a hash of the structure's
+  shape up to shift and mirror (``split_by="shape"``), so no held-out shape is a training shape.
 """
 
 from __future__ import annotations
@@ -42,12 +47,14 @@ from tensordict import TensorDict
 
 from goalrl.envs.goal_env import GRID_KEYS, GoalEnvBase
 from goalrl.envs.gridworld import GridNavigationEnv
+from goalrl.envs.random_targets import UnseenTargetStackingEnv
 from goalrl.envs.registry import V0_STEPS_PER_CELL
 from goalrl.envs.rewards import compute_reward
 from goalrl.envs.stacking import TargetStackingEnv
 
 ENV_IDS = ["goalrl/GridNavigation-v1", "goalrl/TargetStacking-v1",
-           "goalrl/GridNavigation-v0", "goalrl/TargetStacking-v0"]
+           "goalrl/GridNavigation-v0", "goalrl/TargetStacking-v0",
+           "goalrl/TargetStackingUnseen-v1", "goalrl/TargetStackingUnseen-v0"]
 FAILURE_KEYS = ("collision", "collapse")  # info entries of a failed step (stacking)
 _INFO_SKIP = {*GRID_KEYS, "done", "terminated", "truncated", "reward"}
 AGENT_RGB, GOAL_RGB, EMPTY_RGB = (200, 140, 80), (120, 200, 120), (240, 240, 240)
@@ -383,11 +390,39 @@ class TargetStackingGymEnv(GoalGymEnv):
         self.reward_name = self.core.reward_name  # type: ignore[attr-defined]
 
 
+class UnseenTargetStackingGymEnv(TargetStackingGymEnv):
+    """Gymnasium ``goalrl/TargetStackingUnseen-v1`` (``-v0``: ``split_by="grid"``):
+    ``UnseenTargetStackingEnv`` at N = 1 (ours).
+
+    ## Description
+
+    ``TargetStackingGymEnv`` (same spaces, infos, rewards and episode end) on the seeded random
+    structures of ``goalrl.envs.random_targets``: ``split="train"`` (default) or ``"test"`` (held
+    out), ``n_blocks`` 2, 3 (default) or 4.
+
+    ## Arguments
+
+    ``gym.make("goalrl/TargetStackingUnseen-v1", n_blocks=3, split="train", split_by="shape",
+    target_seed=0, ...)``: every ``UnseenTargetStackingEnv`` keyword is accepted.
+
+    ## Version History
+
+    * v1 (issue 35): the targets changed: split by a hash of each structure's canonical shape (its
+      cells up to a sideways shift and a mirror), so no held-out shape is a training shape.
+    * v0 (01803b1): split by a hash of the absolute grid (``split_by="grid"``): 127 of the 130
+      held-out 3-block structures (113 of 152 at 4) are a training structure shifted or mirrored.
+    """
+
+    core_class: type[TargetStackingEnv] = UnseenTargetStackingEnv
+
+
 _ENTRY_POINTS: dict[str, tuple[type[GoalGymEnv], dict[str, Any]]] = {
     "goalrl/GridNavigation-v1": (GridNavigationGymEnv, {}),
     "goalrl/TargetStacking-v1": (TargetStackingGymEnv, {}),
     "goalrl/GridNavigation-v0": (GridNavigationGymEnvV0, {}),
     "goalrl/TargetStacking-v0": (TargetStackingGymEnv, {"pool": "v0"}),
+    "goalrl/TargetStackingUnseen-v1": (UnseenTargetStackingGymEnv, {"split_by": "shape"}),
+    "goalrl/TargetStackingUnseen-v0": (UnseenTargetStackingGymEnv, {"split_by": "grid"}),
 }
 
 for _env_id in ENV_IDS:
