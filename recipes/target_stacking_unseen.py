@@ -3,8 +3,9 @@
 The paper trains and tests on one small pool. Here every policy trains on the train split of the
 seeded random structures of ``goalrl.envs.random_targets`` (env ``stacking-unseen``, hundreds of
 standing, buildable structures, ``left`` anywhere) and is then rolled greedily on K episodes of
-the held-out split, whose structures (split by a hash of their grid) no policy ever saw, and on K
-episodes of its own train split for comparison. Variants: GDQN+PL (goal-parameterized, our
+the held-out split, whose structures (split by a hash of their shape up to shift and mirror;
+``--split-by grid``: of their absolute grid, as the committed results were) no policy ever saw,
+and on K episodes of its own train split for comparison. Variants: GDQN+PL (goal-parameterized, our
 placement reward), GDQN+DT (the paper's best shaping), GDQN+DT+HER (hindsight goals: every
 structure the agent happens to build becomes a goal) and DQN+PL (goal-free: it cannot know which
 structure is asked, so it is bounded by the goal-free bound row); GDQN+PL+3X trains 3 times as
@@ -12,7 +13,7 @@ many steps; +W256 widens the Q network's two hidden layers from 64 to 256 units.
 run's own best-epoch SR (the paper's metric, on train structures) is shown beside.
 
     python recipes/target_stacking_unseen.py --scale default [--blocks 3,4] [--variants gdqn+pl,dqn+pl]
-        [--seeds 1] [--workers 2]
+        [--seeds 1] [--workers 2] [--split-by shape|grid]
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from goalrl.envs.random_targets import HELD_OUT_SHARE, random_pool
+from goalrl.envs.random_targets import random_pool
 from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
 from goalrl.experiments.runs import write_sweep
 from goalrl.experiments.unseen import (
@@ -28,6 +29,7 @@ from goalrl.experiments.unseen import (
     VARIANTS,
     config_for,
     episodes_of,
+    split_by_note,
     split_note,
     split_rows,
     unseen_parser,
@@ -41,11 +43,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_recipe(unseen_parser(__doc__.splitlines()[0], VARIANTS), argv)
     episodes = episodes_of(args)
     sweep, blocks, variants = unseen_sweep(args, VARIANTS, NAME, config_for)
-    sizes = {n: {split: len(random_pool(n, split)) for split in ("train", "test")} for n in blocks}
-    write_sweep(args, sweep, NAME, split_rows(sweep, blocks, variants, episodes),
+    sizes = {n: {split: len(random_pool(n, split, split_by=args.split_by))
+                 for split in ("train", "test")} for n in blocks}
+    write_sweep(args, sweep, NAME, split_rows(sweep, blocks, variants, episodes, args.split_by),
                 title="Target stacking on structures never seen in training (ours): SR",
                 config={"blocks": blocks, "variants": variants, "steps": SCALES[args.scale][0],
-                        "episodes": episodes, "pool_sizes": sizes},
+                        "episodes": episodes, "pool_sizes": sizes, "split_by": args.split_by},
                 notes=_notes(args, sizes, episodes))
     return 0
 
@@ -58,9 +61,8 @@ def _notes(args: RecipeArgs, sizes: dict[int, dict[str, int]], episodes: int) ->
             "structures (grid backend, "
             "the stacking env's defaults: 64 envs, 16 updates per batch, vanilla DQN target, an "
             "MLP of 2 x 64 hidden units, 2 x 256 for +W256); "
-            f"{pools} (about {HELD_OUT_SHARE:.0%} held out by a hash of each structure's grid, "
-            f"goalrl.envs.random_targets). {split_note(episodes)}; 'training run SR' / 'last-10 "
-            "SR': the run's own test epochs on train "
+            f"{pools}. {split_by_note(args.split_by)} {split_note(episodes)}; 'training run SR' / "
+            "'last-10 SR': the run's own test epochs on train "
             "structures (best epoch, the paper's metric; mean of the last 10). Goal-free bound: at "
             "most one structure per orientation sequence can be built by a policy that does not "
             "see the goal (an upper bound; the exhaustive ceiling of goalrl.envs.ceiling does not "

@@ -11,7 +11,7 @@ recipe), beside the MLP cells of the unseen recipe, whose finished runs are reus
 folder, same configs: ``goalrl.experiments.unseen``): only the CNN cells train.
 
     python recipes/target_stacking_unseen_arch.py --scale default [--blocks 3,4]
-        [--variants gdqn+pl,gdqn+pl+w256,gdqn+pl+cnn] [--workers 2]
+        [--variants gdqn+pl,gdqn+pl+w256,gdqn+pl+cnn] [--workers 2] [--split-by shape|grid]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from goalrl.experiments.unseen import (
     SCALES,
     arch_config_for,
     episodes_of,
+    split_by_note,
     split_note,
     split_rows,
     unseen_parser,
@@ -39,20 +40,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_recipe(unseen_parser(__doc__.splitlines()[0], ARCH_VARIANTS), argv)
     episodes = episodes_of(args)
     sweep, blocks, variants = unseen_sweep(args, ARCH_VARIANTS, NAME, arch_config_for)
-    write_sweep(args, sweep, NAME, split_rows(sweep, blocks, variants, episodes),
+    write_sweep(args, sweep, NAME, split_rows(sweep, blocks, variants, episodes, args.split_by),
                 title="Target stacking on unseen structures, MLP vs CNN Q network (ours): SR",
                 config={"blocks": blocks, "variants": variants, "steps": SCALES[args.scale][0],
-                        "episodes": episodes},
-                notes=_notes(args.scale, episodes))
+                        "episodes": episodes, "split_by": args.split_by},
+                notes=_notes(args.scale, episodes, args.split_by))
     return 0
 
 
-def _notes(scale: str, episodes: int) -> str:
+def _notes(scale: str, episodes: int, split_by: str) -> str:
     return (f"Scale {scale}: {SCALES[scale][0]} training steps per run on the train structures, "
             "GDQN+PL (the unseen recipe's cells: grid backend, 64 envs, 16 updates per batch, "
             "vanilla DQN target). Q networks: MLP of 2 x 64 hidden units (the paper's), 2 x 256 "
-            "(+W256), or CNN (two 3x3 convolutions of 32 channels, then 64 units). "
-            f"{split_note(episodes)}; 'training run SR' / 'last-10 SR': its own test epochs on "
+            f"(+W256), or CNN (two 3x3 convolutions of 32 channels, then 64 units). "
+            f"{split_by_note(split_by)} {split_note(episodes)}; 'training run SR' / 'last-10 SR': its own test epochs on "
             "train structures. The MLP rows are the runs of recipes/target_stacking_unseen.py "
             "(reused when finished: same runs folder and configs); the wall time counts their "
             "training too, not only the CNN's, and the evaluation of every row. The paper has no "

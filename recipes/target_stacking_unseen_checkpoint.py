@@ -17,7 +17,7 @@ structures never take part in the choice. One extra column (ours, an evaluation 
 picked policy in ``goalrl.agents.loop_guard.LoopGuard``, which breaks the greedy policy's cycles.
 
     python recipes/target_stacking_unseen_checkpoint.py --scale default --seeds 3 [--blocks 3,4]
-        [--variants gdqn+pl,gdqn+pl+w256,gdqn+pl+cnn] [--reuse-only]
+        [--variants gdqn+pl,gdqn+pl+w256,gdqn+pl+cnn] [--reuse-only] [--split-by shape|grid]
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from goalrl.experiments.unseen import (
     arch_config_for,
     episodes_of,
     label_of,
+    split_by_note,
     unseen_parser,
     unseen_sweep,
 )
@@ -108,14 +109,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_sweep(args, sweep, NAME, rows, title="Target stacking on unseen structures: best-epoch vs "
                 "final checkpoint (ours): SR",
                 config={"cells": [list(c) for c in cells], "episodes": episodes,
-                        "eval_seed": EVAL_SEED, "validation_seed": VALIDATION_SEED},
-                notes=_notes(args.scale, episodes))
+                        "eval_seed": EVAL_SEED, "validation_seed": VALIDATION_SEED,
+                        "split_by": args.split_by},
+                notes=_notes(args.scale, episodes, args.split_by))
     return 0
 
 
-def _notes(scale: str, episodes: int) -> str:
+def _notes(scale: str, episodes: int, split_by: str) -> str:
     return (f"Scale {scale}: the runs of recipes/{ARCH}.py ({SCALES[scale][0]} training steps "
-            "each, GDQN+PL on the train structures; reused when finished). Each run has two "
+            f"each, GDQN+PL on the train structures; reused when finished). {split_by_note(split_by)} "
+            "Each run has two "
             "checkpoints: 'best epoch' (the test epoch with the highest SR, the paper's choice) and "
             "'final' (the last epoch). 'picked': the one with the higher SR on "
             f"{episodes} validation episodes of train structures (seed {VALIDATION_SEED}; ties "

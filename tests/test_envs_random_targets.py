@@ -194,6 +194,7 @@ def test_recipe_smoke(tmp_path: Path, load_recipe) -> None:
     assert bound["held-out SR"] == pytest.approx(goal_free_bound(random_pool(2, "test")))
     assert res["config"]["pool_sizes"]["2"] == {"train": len(random_pool(2, "train")),
                                                 "test": len(random_pool(2, "test"))}
+    assert res["config"]["split_by"] == "shape" and "--split-by shape" in res["notes"]
     for row in res["rows"][1:]:
         assert 0.0 <= row["ours"]["held-out SR"] <= 1.0 and 0.0 <= row["ours"]["train SR"] <= 1.0
     assert "recipes/target_stacking_unseen.py" in res["provenance"]["code"]["files"]

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from goalrl.core.fingerprint import digest, first_difference, leaves, outputs, replay_args
+from goalrl.core.replay import entry_args
 from goalrl.results import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -43,6 +44,26 @@ def test_first_difference_names_the_first_leaf_in_order() -> None:
     assert first_difference(old, {**old, "/b": 0.2, "/c": 4}) == "/b: recorded 0.1, now 0.2"
     assert first_difference(old, {"/a": 1, "/b": 0.1}) == "/c is gone (recorded 3)"
     assert digest(old) != digest({**old, "/a": 2})
+
+
+def test_changed_defaults_replay_older_files_with_the_setting_they_ran() -> None:
+    """A file whose baseline predates a default's change is replayed with the old setting,
+    unless its arguments name the flag; other recipes and newer baselines are untouched."""
+    def entry(recipe: str, args: list[str], taken: str) -> dict:
+        return {"recipe": recipe, "args": args, "baseline": {"time_utc": taken}}
+
+    old, new = "2026-12-22T00:14:39Z", "2026-12-22T03:00:00Z"
+    for name in ("", "_arch", "_checkpoint"):
+        recipe = f"recipes/target_stacking_unseen{name}.py"
+        assert entry_args(entry(recipe, ["--scale", "default"], old)) == [
+            "--scale", "default", "--split-by", "grid"]
+        assert entry_args(entry(recipe, ["--scale", "default"], new)) == ["--scale", "default"]
+        assert entry_args(entry(recipe, ["--split-by=shape"], old)) == ["--split-by=shape"]
+    assert entry_args(entry("recipes/target_stacking.py", ["--scale", "default"], old)) == [
+        "--scale", "default"]
+    for name in ("", "_arch", "_checkpoint"):  # the committed files: made with the grid split
+        data = json.loads((REPO / "results" / f"target_stacking_unseen{name}.json").read_text())
+        assert entry_args(data["fingerprint"])[-2:] == ["--split-by", "grid"]
 
 
 def test_replay_args_drop_the_flags_a_replay_sets_itself() -> None:

@@ -6,7 +6,17 @@ import dataclasses
 import json
 from pathlib import Path
 
-from goalrl.experiments.unseen import VARIANTS, arch_config_for, config_for
+from goalrl.envs.random_targets import goal_free_bound, random_pool
+from goalrl.envs.registry import make_env_from_config
+from goalrl.experiments.recipe_args import parse_recipe
+from goalrl.experiments.unseen import (
+    ARCH_VARIANTS,
+    VARIANTS,
+    arch_config_for,
+    bound_row,
+    config_for,
+    unseen_parser,
+)
 
 
 def test_configs_are_the_unseen_recipes_but_the_arch() -> None:
@@ -16,6 +26,23 @@ def test_configs_are_the_unseen_recipes_but_the_arch() -> None:
         cnn = arch_config_for(scale, "gdqn+pl+cnn", 3)
         assert cnn.arch == "cnn"
         assert dataclasses.replace(cnn, arch="mlp") == config_for(scale, "gdqn+pl", 3)
+
+
+def test_split_by_reaches_the_env() -> None:
+    """--split-by (default shape, the env's v1; grid: v0) picks the structures the cells train and
+    are tested on."""
+    parser = unseen_parser("x", ARCH_VARIANTS)
+    assert parse_recipe(parser, []).split_by == "shape"
+    assert parse_recipe(parser, ["--split-by", "grid"]).split_by == "grid"
+    assert config_for("smoke", "gdqn+pl", 2).extra == {"split": "train", "split_by": "shape"}
+    for split_by in ("shape", "grid"):
+        cfg = arch_config_for("smoke", "gdqn+pl+cnn", 2, split_by)
+        assert cfg.extra == {"split": "train", "split_by": split_by}
+        env = make_env_from_config(cfg, batch_size=[2], seed=0)
+        assert env.pool == random_pool(2, "train", split_by=split_by)
+        env.close()
+        bound = goal_free_bound(random_pool(2, "test", split_by=split_by))
+        assert bound_row(2, split_by).ours["held-out SR"] == bound
 
 
 def test_the_unseen_variants_are_named_by_their_parts() -> None:

@@ -51,6 +51,9 @@ class ChangedDefault:
 CHANGED_DEFAULTS = (
     # the stability recipes' camera: "fixed" until the group camera (goalrl.towers.framing)
     ChangedDefault("--camera", "fixed", "recipes/stability_", "2026-12-22T02:00:00Z"),
+    # the unseen recipes' train / held-out split: by the absolute grid (stacking-unseen v0) until
+    # the shape split (v1, goalrl.envs.random_targets.split_of_shape); the prefix names the three
+    ChangedDefault("--split-by", "grid", "recipes/target_stacking_unseen", "2026-12-22T02:00:00Z"),
 )
 
 
