@@ -36,6 +36,28 @@ def test_it_rolls_the_checkpoint_on_the_env_the_run_trained_on(unseen_run: Path)
     assert evaluate_checkpoint(unseen_run, which="final", episodes=8, seed=3, split="test") == ev
 
 
+def test_split_by_picks_the_v0_or_v1_structures(unseen_run: Path, capsys) -> None:
+    """A run from before the env's v1 names no split_by (it trained on the grid split):
+    ``split_by="grid"`` / ``--split-by grid`` rolls it on v0's held-out structures."""
+    ev = evaluate_checkpoint(unseen_run, which="final", episodes=8, seed=3, split="test",
+                             split_by="grid")
+    env = make_env("stacking-unseen", n_blocks=2, batch_size=[8], seed=3,
+                   extra={"split": "test", "split_by": "grid"})
+    assert ev.outcomes == first_outcomes(load_policy(unseen_run, "final"), env)
+    cfg = eval_config(TrainConfig(env="stacking-unseen", extra={"split": "train"}), None, "grid")
+    assert cfg.extra == {"split": "train", "split_by": "grid"}
+    argv = ["rl", "eval", str(unseen_run), "--episodes", "8", "--seed", "3", "--split", "test",
+            "--split-by", "grid", "--checkpoint", "final"]
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith(
+        f"success_rate {ev.success_rate:.3f} over 8 episodes (final checkpoint, test structures, "
+        "split by grid): success ")
+    with pytest.raises(ValueError, match="unknown split_by 'x'; choose one of shape, grid"):
+        eval_config(TrainConfig(env="stacking-unseen"), None, "x")
+    with pytest.raises(ValueError, match="--split-by picks the structures of stacking-unseen"):
+        eval_config(TrainConfig(env="stacking"), None, "grid")
+
+
 def test_bad_requests_are_refused_with_the_reason(unseen_run: Path) -> None:
     with pytest.raises(ValueError, match="unknown checkpoint 'last'; choose best or final"):
         evaluate_checkpoint(unseen_run, which="last")

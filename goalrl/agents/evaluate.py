@@ -5,7 +5,8 @@ checkpoint (``goalrl.envs.registry.make_env_from_config``: blocks, backend, pool
 with ``episodes`` envs seeded by ``seed``, and rolls the checkpoint's greedy policy (optionally
 wrapped in ``goalrl.agents.loop_guard.LoopGuard``) until every env's first episode has ended
 (``goalrl.envs.rollouts.first_outcomes``). ``split`` picks the train or held-out structures of
-``stacking-unseen``. This is what ``goalrl rl eval RUN`` prints and what the unseen recipes
+``stacking-unseen`` and ``split_by`` what that split hashes (default: the run's; a run trained
+before the env's v1 has none in its config and trained on the ``"grid"`` split). This is what ``goalrl rl eval RUN`` prints and what the unseen recipes
 measure; the training run's own test epochs count only the episodes that end inside a step
 budget, so the two can differ (docs/agents.md).
 
@@ -22,6 +23,7 @@ from typing import Any
 
 STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end with an outcome
 SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
+SPLIT_BY = ("shape", "grid")  # what its split hashes (random_targets.SPLIT_BY: v1, v0)
 DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
 FINGERPRINT_EPISODES = 4  # episodes per evaluation of a --fingerprint replay (goalrl.core.fingerprint)
 # The episodes run as one batch of envs (their seeds, so the numbers, depend on it): about 4 KB of
@@ -58,23 +60,28 @@ def checkpoint_config(run: str | Path, which: str = "best") -> Any:
         raise CheckpointError(path, f"its config is not a TrainConfig: {exc}") from None
 
 
-def eval_config(cfg: Any, split: str | None) -> Any:
-    """``cfg`` with ``split`` set; ValueError for a non-stacking env or a split it does not have."""
+def eval_config(cfg: Any, split: str | None, split_by: str | None = None) -> Any:
+    """``cfg`` with ``split`` and ``split_by`` set (None: the run's); ValueError for a non-stacking
+    env or a split it does not have."""
     if cfg.env not in STACKING_ENVS:
         raise ValueError(f"evaluation needs a stacking env ({', '.join(STACKING_ENVS)}); this run "
                          f"trained on {cfg.env}")
-    if split is None:
+    given = {k: v for k, v in (("split", split), ("split_by", split_by)) if v is not None}
+    if not given:
         return cfg
     if cfg.env != "stacking-unseen":
-        raise ValueError(f"--split picks the structures of stacking-unseen; this run trained on {cfg.env}")
-    if split not in SPLITS:
+        flag = "--split" if split is not None else "--split-by"
+        raise ValueError(f"{flag} picks the structures of stacking-unseen; this run trained on {cfg.env}")
+    if split is not None and split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; choose train or test")
-    return dataclasses.replace(cfg, extra={**cfg.extra, "split": split})
+    if split_by is not None and split_by not in SPLIT_BY:
+        raise ValueError(f"unknown split_by {split_by!r}; choose one of {', '.join(SPLIT_BY)}")
+    return dataclasses.replace(cfg, extra={**cfg.extra, **given})
 
 
 def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int = 300,
                         seed: int = DEFAULT_SEED, split: str | None = None,
-                        guard: bool = False) -> Evaluation:
+                        guard: bool = False, split_by: str | None = None) -> Evaluation:
     """Roll ``run``'s ``which`` checkpoint greedily over the first episode of ``episodes`` envs."""
     from goalrl.agents.loop_guard import LoopGuard
     from goalrl.agents.policy import load_policy
@@ -87,7 +94,7 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
         raise ValueError(f"episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
                          f"batch), got {episodes}")
     policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
-    cfg = eval_config(checkpoint_config(run, which), split)
+    cfg = eval_config(checkpoint_config(run, which), split, split_by)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)
     try:
         return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env))

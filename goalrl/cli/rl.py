@@ -104,6 +104,7 @@ def _add_eval(rl_sub: Any) -> None:
     from goalrl.agents.evaluate import (  # torch-free at import
         DEFAULT_SEED,
         MAX_EPISODES,
+        SPLIT_BY,
         SPLITS,
     )
 
@@ -118,6 +119,9 @@ def _add_eval(rl_sub: Any) -> None:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the episodes (the unseen recipes')")
     p.add_argument("--split", choices=SPLITS, default=None,
                    help="stacking-unseen: its train or held-out structures (default: the run's)")
+    p.add_argument("--split-by", choices=SPLIT_BY, default=None,
+                   help="stacking-unseen: what its split hashes, shape (v1) or grid (v0) (default: "
+                        "the run's; a run from before v1 names none and trained on grid)")
     p.add_argument("--loop-guard", action="store_true",
                    help="never repeat an action from an observation (goalrl.agents.loop_guard, ours)")
     p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE (default: print only)")
@@ -139,15 +143,17 @@ def eval_command(args: argparse.Namespace) -> int:
         _check_json_path(args.json)  # before the episodes: a bad path is refused in a second
     set_threads()
     ev = evaluate_checkpoint(args.run, which=args.checkpoint, episodes=args.episodes, seed=args.seed,
-                             split=args.split, guard=args.loop_guard)
+                             split=args.split, guard=args.loop_guard, split_by=args.split_by)
     counts = ev.counts()
     where = f", {args.split} structures" if args.split else ""
+    where += f", split by {args.split_by}" if args.split_by else ""
     guard = ", loop guard" if args.loop_guard else ""
     print(f"success_rate {ev.success_rate:.3f} over {args.episodes} episodes ({args.checkpoint} "
           f"checkpoint{where}{guard}): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if args.json:
         payload = {"run": args.run, "checkpoint": args.checkpoint, "episodes": args.episodes,
-                   "seed": args.seed, "split": args.split, "loop_guard": args.loop_guard,
+                   "seed": args.seed, "split": args.split, "split_by": args.split_by,
+                   "loop_guard": args.loop_guard,
                    "success_rate": ev.success_rate, "counts": counts}
         atomic_write_text(Path(args.json), json.dumps(payload, indent=2) + "\n")
     return 0
