@@ -208,7 +208,7 @@ def _source_data(args: RecipeArgs, source: str) -> Path:
     data = _data_dir(args, source)
     if not index_path(data).is_file():
         config = GenerateConfig(groups=SOURCES[source], per_group=_per_group(args),
-                                image_size=RENDER_SIZE, seed=args.seed)
+                                image_size=RENDER_SIZE, seed=args.seed, camera="fixed")
         generate(data, config, workers=args.workers, executor=args.executor,
                  progress=args.progress)
     return data

@@ -30,7 +30,7 @@ SEED_OFFSET = 1  # the natural set's seed is the recipe's dataset seed + this
 EVAL_NAME = "eval_natural.json"
 
 __all__ = ["FINGERPRINT_PER_GROUP", "NATURAL_PER_GROUP", "evaluate_natural", "natural_cells",
-           "natural_folder", "natural_per_group", "pooled_majority"]
+           "camera_suffix", "natural_folder", "natural_per_group", "pooled_majority"]
 
 
 def natural_per_group(scale: str, fingerprint: bool = False) -> int:
@@ -40,12 +40,21 @@ def natural_per_group(scale: str, fingerprint: bool = False) -> int:
 
 
 def natural_folder(
-    data_root: Path, scale: str, seed: int, generator: str = DEFAULT_GENERATOR, n: int | None = None
+    data_root: Path, scale: str, seed: int, generator: str = DEFAULT_GENERATOR, n: int | None = None,
+    camera: str = "fixed",
 ) -> Path:
     """Where the natural-rate test set of ``scale`` and dataset ``seed`` lives (``n`` scenes per
-    group; None: the scale's ``NATURAL_PER_GROUP``)."""
+    group; None: the scale's ``NATURAL_PER_GROUP``; ``camera``: ``-<camera>`` at the end but for
+    the fixed camera, whose folders were named before the choice)."""
     n = NATURAL_PER_GROUP[scale] if n is None else n
-    return Path(data_root) / f"stability-{scale}-{generator}-natural-n{n}-s{seed + SEED_OFFSET}"
+    name = f"stability-{scale}-{generator}-natural-n{n}-s{seed + SEED_OFFSET}"
+    return Path(data_root) / f"{name}{camera_suffix(camera)}"
+
+
+def camera_suffix(camera: str) -> str:
+    """``-<camera>`` for a dataset folder name, but ``""`` for the fixed camera (the camera of
+    every recipe dataset made before the group camera, named before the choice)."""
+    return "" if camera == "fixed" else f"-{camera}"
 
 
 def evaluate_natural(run: Path, data: Path | None, groups: Sequence[str] | None) -> dict[str, Any] | None:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from goalrl.towers.jobs import DEFAULT_CAMERA
 from goalrl.towers.sampling import DEFAULT_GENERATOR, SCENE_GROUPS
 
 
@@ -37,6 +38,7 @@ class RecipeArgs:
     per_group: int | None = None
     epochs: int | None = None
     generator: str = DEFAULT_GENERATOR
+    camera: str = DEFAULT_CAMERA
     natural_data: Path | None = None
     no_natural: bool = False
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)

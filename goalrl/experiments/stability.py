@@ -53,6 +53,7 @@ from goalrl.experiments.cells import run_cells
 from goalrl.experiments.front_view import ceiling_percent, front_view_ceilings
 from goalrl.experiments.natural_rate import (
     SEED_OFFSET,
+    camera_suffix,
     evaluate_natural,
     natural_folder,
     natural_per_group,
@@ -60,6 +61,7 @@ from goalrl.experiments.natural_rate import (
 from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.recipe_args import RecipeArgs
 from goalrl.towers.sampling import DEFAULT_GENERATOR, GENERATORS, SCENE_GROUPS
+from goalrl.towers.jobs import CAMERAS, DEFAULT_CAMERA
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,11 @@ def stability_parser(description: str, natural: bool = False) -> argparse.Argume
     p.add_argument("--generator", type=RegistryChoice("generator", GENERATORS.names),
                    default=DEFAULT_GENERATOR, metavar="|".join(GENERATORS.names()),
                    help="tower generator of the generated datasets")
+    p.add_argument("--camera", type=RegistryChoice("camera", CAMERAS.names), default=DEFAULT_CAMERA,
+                   metavar="|".join(CAMERAS.names()),
+                   help="camera of the generated datasets (group: one scale per scene group, the "
+                        "towers filling the image; fixed: one scale for every group, as the "
+                        "results made before)")
     if natural:
         p.add_argument("--natural-data", type=Path, default=None, metavar="DIR",
                        help="natural-rate test set to use as it is (default: generated beside "
@@ -177,25 +184,29 @@ def simulation(fingerprint: bool) -> dict[str, Any]:
 
 
 def dataset_folder(
-    data_root: Path, scale: str, per_group: int, seed: int, generator: str = DEFAULT_GENERATOR
+    data_root: Path, scale: str, per_group: int, seed: int, generator: str = DEFAULT_GENERATOR,
+    camera: str = "fixed",
 ) -> Path:
-    """Where the recipes keep the dataset of ``scale``, ``per_group`` scenes, ``seed``, ``generator``."""
-    return Path(data_root) / f"stability-{scale}-{generator}-n{per_group}-s{seed}"
+    """Where the recipes keep the dataset of ``scale``, ``per_group`` scenes, ``seed``,
+    ``generator`` and ``camera`` (``camera_suffix``)."""
+    name = f"stability-{scale}-{generator}-n{per_group}-s{seed}"
+    return Path(data_root) / f"{name}{camera_suffix(camera)}"
 
 
 def generate_dataset(
     root: Path, per_group: int, image_size: int, seed: int, workers: int,
     groups: tuple[str, ...] = SCENE_GROUPS, progress: bool = True, executor: str = "local",
     generator: str = DEFAULT_GENERATOR, fingerprint: bool = False, natural_rate: bool = False,
+    camera: str = DEFAULT_CAMERA,
 ) -> None:
     """Generate (or resume) ``groups`` x ``per_group`` scenes at ``image_size`` px of ``generator``
     towers into ``root`` with ``workers`` processes (``executor="ray"``: Ray tasks);
     ``fingerprint``: at the ``FINGERPRINT_SIMULATION`` length and rate; ``natural_rate``: every
-    first tower drawn kept (``GenerateConfig.natural_rate``)."""
+    first tower drawn kept (``GenerateConfig.natural_rate``); ``camera``: ``towers.jobs.CAMERAS``."""
     from goalrl.towers.writer import GenerateConfig, generate
 
     config = GenerateConfig(groups=groups, per_group=per_group, image_size=image_size, seed=seed,
-                            generator=generator, natural_rate=natural_rate,
+                            generator=generator, natural_rate=natural_rate, camera=camera,
                             **simulation(fingerprint))
     generate(root, config, workers=workers, executor=executor, progress=progress)
 
@@ -211,7 +222,8 @@ def ensure_data(args: RecipeArgs, scale: Scale) -> Path:
 
     if args.data is not None:
         return Path(args.data)
-    out = dataset_folder(args.data_root, args.scale, scale.per_group, args.seed, args.generator)
+    out = dataset_folder(args.data_root, args.scale, scale.per_group, args.seed, args.generator,
+                         args.camera)
     index = index_path(out)
     if index.is_file() and _count_lines(index) >= scale.per_group * len(SCENE_GROUPS):
         return out
@@ -222,7 +234,7 @@ def ensure_data(args: RecipeArgs, scale: Scale) -> Path:
 def _generate(args: RecipeArgs, out: Path, scale: Scale, groups: tuple[str, ...]) -> None:
     generate_dataset(out, scale.per_group, scale.render_size, args.seed, args.workers,
                      groups=groups, executor=args.executor, progress=args.progress,
-                     generator=args.generator, fingerprint=args.fingerprint)
+                     generator=args.generator, fingerprint=args.fingerprint, camera=args.camera)
 
 
 def _count_lines(path: Path) -> int:
@@ -240,7 +252,8 @@ def ensure_group_data(args: RecipeArgs, scale: Scale, groups: Sequence[str], ste
     if args.data is not None:
         return Path(args.data)
     key = hashlib.sha256(",".join(groups).encode()).hexdigest()[:8]
-    name = f"{stem}-{args.scale}-n{scale.per_group}-s{args.seed}-{key}{generator_suffix(args)}"
+    name = (f"{stem}-{args.scale}-n{scale.per_group}-s{args.seed}-{key}{generator_suffix(args)}"
+            f"{camera_suffix(args.camera)}")
     out = Path(args.data_root) / name
     if not index_path(out).is_file():
         _generate(args, out, scale, tuple(groups))
@@ -265,10 +278,10 @@ def ensure_natural_data(args: RecipeArgs, render_size: int) -> Path | None:
     if args.natural_data is not None:
         return Path(args.natural_data)
     n = natural_per_group(args.scale, args.fingerprint)
-    out = natural_folder(args.data_root, args.scale, args.seed, args.generator, n)
+    out = natural_folder(args.data_root, args.scale, args.seed, args.generator, n, args.camera)
     generate_dataset(out, n, render_size, args.seed + SEED_OFFSET, args.workers,
                      progress=args.progress, executor=args.executor, generator=args.generator,
-                     fingerprint=args.fingerprint, natural_rate=True)
+                     fingerprint=args.fingerprint, natural_rate=True, camera=args.camera)
     return out
 
 
@@ -523,7 +536,7 @@ def recipe_config(args: RecipeArgs, scale: Scale, data: Path) -> dict[str, Any]:
         "per_group": scale.per_group, "train_per_group": scale.per_group // 2,
         "render_size": scale.render_size, "image_size": scale.image_size,
         "epochs": scale.epochs, "intra_epochs": scale.intra_epochs, "threads": args.threads,
-        **({"generator": args.generator} if args.data is None else {}),
+        **({"generator": args.generator, "camera": args.camera} if args.data is None else {}),
         **args.marks(),
     }
 

@@ -32,7 +32,9 @@ LEGACY = {"generator": LEGACY_GENERATOR, "camera": "fit", "settle": False}
 CAMERAS: Registry[Any] = Registry("camera", {
     "fixed": "goalrl.towers.render:fixed_camera",
     "fit": "goalrl.towers.render:frame_camera",
+    "group": "goalrl.towers.framing:group_camera",
 })
+DEFAULT_CAMERA = "group"  # of new datasets; datasets made before name "fixed" or "fit"
 
 
 @dataclass(frozen=True)
@@ -46,9 +48,10 @@ class GenerateConfig:
     generator: str = towers.DEFAULT_GENERATOR
     """tower generator (``towers.GENERATORS``): dropper (heightmap, Tetris-like) or column (one block
     per level, datasets made before)"""
-    camera: str = "fixed"
-    """camera (``CAMERAS``): fixed (one distance, the same pixels per metre in every group) or fit
-    (zoomed to fit each tower, datasets made before)"""
+    camera: str = DEFAULT_CAMERA
+    """camera (``CAMERAS``): group (one distance per group, so that the group's towers fill the
+    image: ``goalrl.towers.framing``), fixed (one distance for every group, datasets made before)
+    or fit (zoomed to fit each tower, datasets made before those)"""
     settle: bool = True
     """a tower kept unstable is simulated once, past tau, until it is at rest again or ``seconds``
     end (same label and final poses as the full run, within 1 mm; docs/dataset.md); --no-settle:
@@ -185,7 +188,9 @@ def generate_scene(config: GenerateConfig, group: str, index: int, split: str) -
     scene, result, attempts, stable_seen = sample_labelled(config, group, index, backend, timings)
     t1 = time.perf_counter()
     poses = (result.extra["final_centers"], result.extra["final_quaternions"])
-    frames = renderer.render(scene, poses)
+    camera = CAMERAS.get(config.camera)(scene, config.image_size, group=group,
+                                        generator=config.generator)
+    frames = renderer.render(scene, poses, camera)
     t2 = time.perf_counter()
     image, mask, after = (encode_png(frames.rgb), encode_png(frames.mask), encode_png(frames.after))
     t3 = time.perf_counter()

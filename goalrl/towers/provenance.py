@@ -77,7 +77,25 @@ def generator_params(config: GenerateConfig) -> dict[str, Any]:
         params["frame_margin"] = render.FRAME_MARGIN
     elif config.camera == "fixed":
         params["camera_distance_m"] = render.FIXED_DISTANCE
+    elif config.camera == "group":
+        params.update(_group_scales(config))
     return json.loads(dumps(params))
+
+
+def _group_scales(config: GenerateConfig) -> dict[str, Any]:
+    """The group camera's distance (m) and image scale (px per m) of each of ``config``'s groups."""
+    from goalrl.towers import framing
+
+    groups = config.groups
+    return {
+        "camera_fill": framing.FILL,
+        "camera_calibration_towers": framing.CALIBRATION_TOWERS,
+        "camera_calibration_seed": framing.CALIBRATION_SEED,
+        "camera_distance_m": {g: framing.group_distance(g, config.generator) for g in groups},
+        "pixels_per_metre": {g: round(framing.group_pixels_per_metre(g, config.image_size,
+                                                                     config.generator), 6)
+                             for g in groups},
+    }
 
 
 def prepare_folder(root: Path, config: GenerateConfig) -> None:

@@ -4,13 +4,15 @@ The camera faces the tower from the front (-y, looking along +y) at a fixed elev
 the centre of the scene's bounding box, so every tower is centred. Its distance is set by the
 dataset's camera mode (``towers.jobs.CAMERAS``):
 
-- ``fixed_camera`` (the default): one distance for every scene group, ``FIXED_DISTANCE`` m, so a
+- ``fixed_camera`` ("fixed", the default of datasets made before the group camera): one distance for every scene group, ``FIXED_DISTANCE`` m, so a
   block has the same size in pixels in a 4-block and a 14-block image. ``pixels_per_metre`` (the
   image scale in the plane through the target, square to the view axis) is then the same for
   every tower: ``size / 2 / (FIXED_DISTANCE * tan(FOV_DEG / 2))``, 5.92 px/m at 224 px.
   ``FIXED_DISTANCE`` is the 99th percentile of the distance ``frame_camera`` picks, in the group of
   the tallest towers (14B-2D-NonUni, 1000 dropper draws), so at least 99 % of every group's towers
   fit in ``1 / FRAME_MARGIN`` of the image; the rest are cut at the top and bottom.
+- ``framing.group_camera`` ("group", the default of new datasets): one distance per scene group,
+  so that the group's towers fill the image (``goalrl.towers.framing``).
 - ``frame_camera`` ("fit"): the smallest distance that fits the scene's box in view with a margin
   (a zoom per tower: datasets made before the fixed camera, single-block stacking's scenes).
 
@@ -61,7 +63,9 @@ class RenderedScene:
     camera: CameraSpec
 
 
-CameraRule = Callable[[Scene, int], CameraSpec]  # (scene, image side px) -> the camera
+# (scene, image side px, *, group=..., generator=...) -> the camera; the fixed and fit rules ignore
+# the scene's group and generator, the group rule (goalrl.towers.framing) needs them
+CameraRule = Callable[..., CameraSpec]
 
 
 def check_image_size(size: int) -> int:
@@ -75,14 +79,14 @@ def check_image_size(size: int) -> int:
     return size
 
 
-def frame_camera(scene: Scene, size: int) -> CameraSpec:
+def frame_camera(scene: Scene, size: int, **_context: object) -> CameraSpec:
     """The "fit" camera: front-facing at ``ELEVATION_DEG``, centred on the scene's bounding box, as
     close as fits the whole box in ``1 / FRAME_MARGIN`` of the image."""
     lo, hi = _box(scene)
     return _front_camera(lo, hi, fit_distance(lo, hi), size)
 
 
-def fixed_camera(scene: Scene, size: int) -> CameraSpec:
+def fixed_camera(scene: Scene, size: int, **_context: object) -> CameraSpec:
     """The "fixed" camera: as ``frame_camera`` but always ``FIXED_DISTANCE`` m from the box centre,
     with fixed clip planes and the ground drawn out to the far one, so the horizon is at the same
     image row in every picture (the view direction never changes)."""
@@ -91,14 +95,14 @@ def fixed_camera(scene: Scene, size: int) -> CameraSpec:
     return dataclasses.replace(camera, near=FIXED_NEAR, far=FIXED_FAR, backdrop=True)
 
 
-def fit_distance(lo: np.ndarray, hi: np.ndarray) -> float:
-    """Eye-to-centre distance (m) that fits the box ``lo``..``hi`` in ``1 / FRAME_MARGIN`` of a square
+def fit_distance(lo: np.ndarray, hi: np.ndarray, margin: float = FRAME_MARGIN) -> float:
+    """Eye-to-centre distance (m) that fits the box ``lo``..``hi`` in ``1 / margin`` of a square
     image: its half extents across and up the image set it; its half depth brings its front closer."""
     half = (hi - lo) / 2
     e = math.radians(ELEVATION_DEG)
     up = half[2] * math.cos(e) + half[1] * math.sin(e)
     depth = half[1] * math.cos(e) + half[2] * math.sin(e)
-    return FRAME_MARGIN * max(float(half[0]), up) / math.tan(math.radians(FOV_DEG) / 2) + depth
+    return margin * max(float(half[0]), up) / math.tan(math.radians(FOV_DEG) / 2) + depth
 
 
 def pixels_per_metre(camera: CameraSpec) -> float:
@@ -116,9 +120,14 @@ def _box(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 def _front_camera(lo: np.ndarray, hi: np.ndarray, distance: float, size: int) -> CameraSpec:
     target = (lo + hi) / 2
     e = math.radians(ELEVATION_DEG)
-    eye = target + distance * np.array([0.0, -math.cos(e), math.sin(e)])
+    eye = target + distance * front_direction(e)
     far = distance + 10 * float(np.linalg.norm((hi - lo) / 2)) + 10.0
     return CameraSpec(tuple(eye.tolist()), tuple(target.tolist()), FOV_DEG, size, size, NEAR_CLIP, far)
+
+
+def front_direction(elevation: float) -> np.ndarray:
+    """Unit vector from a front camera's target to its eye at ``elevation`` radians."""
+    return np.array([0.0, -math.cos(elevation), math.sin(elevation)])
 
 
 def wood_texture(size: int = WOOD_TEXTURE_SIZE) -> np.ndarray:
@@ -153,11 +162,13 @@ class Renderer:
         self._client = TinyRendererClient(wood_texture())
 
     def render(
-        self, scene: Scene, final_poses: tuple[np.ndarray, np.ndarray] | None = None
+        self, scene: Scene, final_poses: tuple[np.ndarray, np.ndarray] | None = None,
+        camera: CameraSpec | None = None,
     ) -> RenderedScene:
         """Before frame + mask of ``scene``; the after frame when ``final_poses`` (centres (N, 3) m,
-        quaternions (N, 4) xyzw) are given. Both frames use the same camera (placed for ``scene``)."""
-        camera = self.camera(scene, self.size)
+        quaternions (N, 4) xyzw) are given. Both frames use the same camera: ``camera``, or the
+        renderer's rule placed for ``scene``."""
+        camera = self.camera(scene, self.size) if camera is None else camera
         if final_poses is None:
             before: Frame = self._client.draw(scene, camera)
             return RenderedScene(before.rgb, before.mask, None, camera)
