@@ -1,11 +1,15 @@
-"""Greedy evaluation of a finished run's checkpoint on fresh episodes of its own env (stacking envs).
+"""Greedy evaluation of a finished run's checkpoint on fresh episodes of its own env (stacking and
+navigation).
 
 ``evaluate_checkpoint(run)`` rebuilds the env the run trained on from the config stored in its
 checkpoint (``goalrl.envs.registry.make_env_from_config``: blocks, backend, pool, time limit),
 with ``episodes`` envs seeded by ``seed``, and rolls the checkpoint's greedy policy (optionally
 wrapped in ``goalrl.agents.loop_guard.LoopGuard``) until every env's first episode has ended
-(``goalrl.envs.rollouts.first_outcomes``). ``split`` picks the train or held-out structures of
-``stacking-unseen``. This is what ``goalrl rl eval RUN`` prints and what the unseen recipes
+(``goalrl.envs.rollouts.first_outcomes``); an episode that reaches the time limit is a failure.
+``split`` picks the train or held-out structures of ``stacking-unseen``. Navigation episodes end
+only at the goal (the paper's env), so they are evaluated under ``navigation_time_limit`` unless
+the run trained with a time limit of its own. This is what ``goalrl rl eval RUN`` prints, what
+the RL recipes' policy SR columns (``goalrl.experiments.runs.policy_sr``) and the unseen recipes
 measure; the training run's own test epochs count only the episodes that end inside a step
 budget, so the two can differ (docs/agents.md).
 
@@ -16,11 +20,14 @@ budget, so the two can differ (docs/agents.md).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 STACKING_ENVS = ("stacking", "stacking-unseen")  # the envs whose episodes end with an outcome
+NAVIGATION_ENVS = ("navigation",)  # episodes end at the goal only: evaluated under a time limit
+EVAL_ENVS = STACKING_ENVS + NAVIGATION_ENVS
 SPLITS = ("train", "test")  # of stacking-unseen (goalrl.envs.random_targets)
 DEFAULT_SEED = 10_000  # the unseen recipes' evaluation seed, not a training seed
 FINGERPRINT_EPISODES = 4  # episodes per evaluation of a --fingerprint replay (goalrl.core.fingerprint)
@@ -29,20 +36,45 @@ FINGERPRINT_EPISODES = 4  # episodes per evaluation of a --fingerprint replay (g
 MAX_EPISODES = 100_000
 
 
+def navigation_time_limit(size: int) -> int:
+    """The evaluation time limit of a ``size x size`` navigation episode: 4 x (H + W) steps.
+
+    A shortest path is at most H + W - 2 steps (corner to corner), and only a shortest path
+    counts as a success (the paper's rule), so no success is cut. The greedy policy and the env
+    are deterministic and the goal is fixed within an episode, so an agent that comes back to a
+    cell cycles forever; past H x W steps every running episode has, and 4 x (H + W) >= H x W up
+    to 8 x 8 grids (the paper's are 5 x 5 and 7 x 7): there a time-out is a policy that never
+    arrives, not one cut short."""
+    return 4 * (size + size)
+
+
+def standard_error(p: float, n: int) -> float:
+    """The binomial standard error sqrt(p (1 - p) / n) of a rate ``p`` over ``n`` episodes."""
+    return math.sqrt(p * (1 - p) / n) if n else 0.0
+
+
 @dataclass
 class Evaluation:
-    """The first episode's outcome in each env (``goalrl.envs.rollouts.OUTCOMES``)."""
+    """The first episode's outcome in each env (``goalrl.envs.rollouts.OUTCOMES``, or
+    ``NAVIGATION_OUTCOMES`` when ``names`` says so)."""
 
     outcomes: list[str]
+    names: tuple[str, ...] | None = None
+    """the outcomes ``counts`` counts (None: stacking's ``OUTCOMES``)"""
 
     @property
     def success_rate(self) -> float:
         return self.counts()["success"] / len(self.outcomes)
 
+    @property
+    def standard_error(self) -> float:
+        """The binomial standard error of ``success_rate`` over the episodes."""
+        return standard_error(self.success_rate, len(self.outcomes))
+
     def counts(self) -> dict[str, int]:
         from goalrl.envs.rollouts import OUTCOMES
 
-        return {o: self.outcomes.count(o) for o in OUTCOMES}
+        return {o: self.outcomes.count(o) for o in self.names or OUTCOMES}
 
 
 def checkpoint_config(run: str | Path, which: str = "best") -> Any:
@@ -59,10 +91,14 @@ def checkpoint_config(run: str | Path, which: str = "best") -> Any:
 
 
 def eval_config(cfg: Any, split: str | None) -> Any:
-    """``cfg`` with ``split`` set; ValueError for a non-stacking env or a split it does not have."""
-    if cfg.env not in STACKING_ENVS:
-        raise ValueError(f"evaluation needs a stacking env ({', '.join(STACKING_ENVS)}); this run "
-                         f"trained on {cfg.env}")
+    """``cfg`` with ``split`` set, and navigation's time limit (the run's own, else
+    ``navigation_time_limit``); ValueError for another env or a split it does not have."""
+    if cfg.env not in EVAL_ENVS:
+        raise ValueError(f"evaluation needs a stacking or navigation env ({', '.join(EVAL_ENVS)}); "
+                         f"this run trained on {cfg.env}")
+    if cfg.env in NAVIGATION_ENVS and split is None:
+        return dataclasses.replace(cfg, max_episode_steps=cfg.max_episode_steps
+                                   or navigation_time_limit(cfg.size))
     if split is None:
         return cfg
     if cfg.env != "stacking-unseen":
@@ -79,7 +115,7 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
     from goalrl.agents.loop_guard import LoopGuard
     from goalrl.agents.policy import load_policy
     from goalrl.envs.registry import make_env_from_config
-    from goalrl.envs.rollouts import first_outcomes
+    from goalrl.envs.rollouts import NAVIGATION_OUTCOMES, first_outcomes
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -89,7 +125,8 @@ def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int =
     policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
     cfg = eval_config(checkpoint_config(run, which), split)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)
+    names = NAVIGATION_OUTCOMES if cfg.env in NAVIGATION_ENVS else None
     try:
-        return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env))
+        return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env), names)
     finally:
         env.close()

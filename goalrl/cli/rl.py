@@ -108,7 +108,8 @@ def _add_eval(rl_sub: Any) -> None:
     )
 
     p = rl_sub.add_parser("eval", help="roll a finished run's checkpoint greedily on fresh episodes "
-                          "of its stacking env")
+                          "of its env (stacking; navigation under a time limit of 4 x (H + W) "
+                          "steps, a time-out a failure)")
     p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
     p.add_argument("--checkpoint", choices=("best", "final"), default="best",
                    help="best test epoch (the paper's) or the last epoch")

@@ -1,10 +1,12 @@
-"""Greedy rollouts of a policy in a target-stacking env: how its episodes end, and what it built.
+"""Greedy rollouts of a policy in a target-stacking or navigation env: how its episodes end, and
+what it built.
 
 Pure env code (no robot, no engine beyond the env's own backend): ``first_outcomes`` is what
-``goalrl rl eval`` and the unseen recipes measure, ``rollout_policy`` the one episode that
-``goalrl.robot.episode`` hands to Baxter.
+``goalrl rl eval``, the recipes' policy SR and the unseen recipes measure, ``rollout_policy`` the
+one episode that ``goalrl.robot.episode`` hands to Baxter.
 
-- ``first_outcomes(policy, env)``: the outcome (one of ``OUTCOMES``) of each env's first episode.
+- ``first_outcomes(policy, env)``: the outcome of each env's first episode (one of ``OUTCOMES``
+  for stacking, of ``NAVIGATION_OUTCOMES`` for navigation, whose env needs a time limit).
 - ``rollout_policy(policy, env)``: one episode (batch [1]) as a ``PolicyRollout``: target,
   outcome, actions and, per block, the moving block's cells at every step from its spawn to its
   rest cell. A block that collapsed is kept (a robot then shows the fall); one that collided or
@@ -19,12 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from goalrl.envs.stacking import DOWN, LEFT, RIGHT, TargetStackingEnv
 
 Policy = Callable[[TensorDictBase], TensorDictBase]  # writes "action" int64 [K]
 OUTCOMES = ("success", "wrong", "collision", "collapse", "truncated")
+# navigation (goalrl.envs.gridworld): the goal reached by a shortest path (the paper's success),
+# reached by a longer one, or not reached before the time limit
+NAVIGATION_OUTCOMES = ("success", "detour", "truncated")
 # (d row, d col) of the moving block per action, row 0 at the top of the grid
 SHIFTS = {LEFT: (0, -1), RIGHT: (0, 1), DOWN: (1, 0)}
 
@@ -77,20 +82,33 @@ def rollout_policy(policy: Policy, env: TargetStackingEnv) -> PolicyRollout:
     return PolicyRollout(target, _outcome(nxt), tuple(actions), tuple(tuple(b) for b in kept), (h, w))
 
 
-def first_outcomes(policy: Policy, env: TargetStackingEnv) -> list[str]:
+def first_outcomes(policy: Policy, env: EnvBase) -> list[str]:
     """Reset ``env`` (batch [K]) and run ``policy`` greedily; the outcome of each env's first
-    episode (one of ``OUTCOMES``). Every episode ends within ``env.max_steps`` (time limit)."""
+    episode (``OUTCOMES`` of stacking, ``NAVIGATION_OUTCOMES`` of navigation). Every episode ends
+    within ``env.max_steps`` (time limit); ValueError for an env without one."""
+    if getattr(env, "max_steps", None) is None:
+        raise ValueError("first_outcomes needs an env with a time limit (max_steps); this one has none")
     outcomes: list[str | None] = [None] * env.n_envs
+    outcome = _navigation_outcome if "shortest_path" in env.observation_spec else _outcome
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(env.max_steps):
             nxt = env.step(policy(td)).get("next")
             for i in nxt.get("done")[:, 0].nonzero()[:, 0].tolist():
-                outcomes[i] = outcomes[i] or _outcome(nxt, i)
+                outcomes[i] = outcomes[i] or outcome(nxt, i)
             if all(outcomes):
                 break
-            td = nxt  # a finished env idles: no moving block, nothing changes
+            td = nxt  # a finished env goes on stepping (stacking: idles); its outcome is kept
     return [o or "truncated" for o in outcomes]
+
+
+def _navigation_outcome(nxt: TensorDictBase, i: int) -> str:
+    """How navigation env ``i``'s episode ended (``NAVIGATION_OUTCOMES``): success only by a
+    shortest path, as the paper counts it (``goalrl.agents.epochs``)."""
+    if not bool(nxt.get("is_success")[i, 0]):
+        return "truncated"
+    shortest = int(nxt.get("episode_steps")[i, 0]) == int(nxt.get("shortest_path")[i, 0])
+    return "success" if shortest else "detour"
 
 
 def _outcome(nxt: TensorDictBase, i: int = 0) -> str:
@@ -116,5 +134,5 @@ def _released(masks: list[np.ndarray], background: np.ndarray, nxt: TensorDictBa
     return bool((masks[-1] <= background).all() or nxt.get("collapse")[0, 0])
 
 
-__all__ = ["OUTCOMES", "SHIFTS", "Policy", "PolicyRollout", "first_outcomes",
+__all__ = ["NAVIGATION_OUTCOMES", "OUTCOMES", "SHIFTS", "Policy", "PolicyRollout", "first_outcomes",
            "rollout_policy"]
