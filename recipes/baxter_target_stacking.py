@@ -10,7 +10,9 @@ env, N = 1) whose moves Baxter executes on a 3 cm grid with a 2 mm side gap betw
 Baxter's blocks ended within tau of it AND stood 2 s of physics. The paper has no robot numbers
 for target stacking and no placement reward, so its column is '-'. One episode per block count
 (a 4-block build among them) goes to ``--record`` (rerun: block poses, joint angles, camera
-frames; ``goalrl replay`` reads it back).
+frames; ``goalrl replay`` reads it back). The training-run row carries the policy SR
+(``--policy-episodes``, on by default): the run's best and final checkpoints rolled greedily on
+1000 fresh episodes of its own env, every one to its end, a time-out a failure.
 
     python recipes/baxter_target_stacking.py --scale default [--reward placement] [--blocks 2,3,4]
 """
@@ -42,14 +44,17 @@ from goalrl.envs import make_env
 from goalrl.envs.registry import REWARDS
 from goalrl.envs.rollouts import Policy, first_outcomes
 from goalrl.experiments.cells import run_cells
-from goalrl.experiments.parser import recipe_parser
+from goalrl.experiments.parser import add_policy_flag, recipe_parser
 from goalrl.experiments.recipe_args import RecipeArgs, parse_recipe
 from goalrl.experiments.runs import (
+    PolicySR,
     RunCell,
     Variant,
+    evaluate_run,
     fingerprint_cut,
     finished_cell,
     note_run_code,
+    policy_episodes,
     summarize_run,
     train_cell,
 )
@@ -70,6 +75,8 @@ FRAME_EVERY = 4  # executed steps between camera frames
 # camera frames (no behaviour: each costs a render)
 FINGERPRINT_EPISODES, FINGERPRINT_ROBOT_EPISODES = 4, 1
 FINGERPRINT_FOLDER = "fingerprint"
+# how the policy SR's episodes end (goalrl.agents.evaluate: the env the run trained on)
+POLICY_LIMIT = "the env's own time limit of n_blocks x (H + W) steps, on the backend the run trained on"
 
 
 def config_for(scale: str, blocks: int, seed: int, reward: str = "placement",
@@ -153,16 +160,26 @@ def rate(flags: Sequence[bool]) -> tuple[float, float]:
     return p, math.sqrt(p * (1 - p) / len(flags)) if flags else 0.0
 
 
-def training_row(blocks: int, run: Path) -> Row | None:
+def training_row(blocks: int, run: Path, policy: PolicySR | None = None) -> Row | None:
     """The policy's own training run: best-epoch SR (the paper's metric), final and last-10 SR
-    (one seed: no spread); None for a run folder without results.json."""
+    (one seed: no spread) and the ``policy`` SR columns of its label ``str(blocks)`` (± binomial
+    SE); None for a run folder without results.json."""
     path = run / "results.json"
     if not path.is_file():
         return None
     res = json.loads(path.read_text())
     ours, spread = summarize_run(str(run), res).sr_metrics()
+    more, more_spread = policy.columns(str(blocks)) if policy else ({}, {})
     return Row(f"{blocks} blocks, the policy's training run ({len(res['history'])} test epochs)",
-               ours, {"SR": None}, spread)
+               {**ours, **more}, {"SR": None}, {**spread, **more_spread})
+
+
+def run_policy_sr(args: RecipeArgs, runs: dict[int, str]) -> PolicySR:
+    """The policy SR of each block count's run that has results.json (``policy_episodes``
+    episodes per checkpoint; none under ``--policy-episodes 0``)."""
+    n = policy_episodes(args)
+    done = [b for b, run in runs.items() if n and (Path(run) / "results.json").is_file()]
+    return PolicySR(n, {str(b): [evaluate_run(Path(runs[b]), n)] for b in done})
 
 
 def rows_for(blocks: int, outcomes: dict[str, list[str]], robot: list[RobotEpisode]) -> list[Row]:
@@ -305,6 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="reward of the GDQN policies trained here (placement = GDQN+PL, ours)")
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
+    add_policy_flag(p)
     args = parse_recipe(p, argv)
     set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
@@ -318,16 +336,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(f"--blocks {args.blocks}: no policy steps for {unknown} blocks; choose from "
                 f"{', '.join(map(str, SCALES[args.scale][0]))}")
     runs = {n: str(run) for n, run in policy_runs(args, blocks).items()}
-    given = given_runs(args, blocks)
+    given, rates = given_runs(args, blocks), run_policy_sr(args, runs)
     for n in blocks:
         policy = load_policy(runs[n])
         outcomes = env_rates(policy, n, episodes, args.seed)
         robot[n] = robot_runs(policy, n, robot_eps, args.seed,
                               None if args.fingerprint else FRAME_EVERY)
-        trained = training_row(n, Path(runs[n]))
+        trained = training_row(n, Path(runs[n]), rates)
         new = [*([trained] if trained else []), *rows_for(n, outcomes, robot[n])]
         rows += new
         extra[f"{n} blocks"] = summary(outcomes, robot[n], args.seed)
+        if str(n) in rates.runs:
+            extra[f"{n} blocks"]["policy_sr"] = {"episodes": rates.episodes,
+                                                 "runs": rates.runs[str(n)]}
         if args.fingerprint:
             extra[f"{n} blocks"]["fingerprint"] = fingerprint_extra(policy, Path(runs[n]),
                                                                    outcomes, robot[n])
@@ -339,8 +360,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                           "reward": args.reward, "env_episodes": episodes,
                           "robot_episodes": robot_eps, **args.marks()},
                   wall_time_s=time.perf_counter() - start,
-                  notes=notes_for(extra, args.scale, args.reward,
-                                  [policy_note(n, runs[n], n in given) for n in blocks]),
+                  notes="\n\n".join(filter(None, [
+                      notes_for(extra, args.scale, args.reward,
+                                [policy_note(n, runs[n], n in given) for n in blocks]),
+                      rates.note(POLICY_LIMIT).strip()])),
                   out_dir=args.results, extra=extra)
     return 0
 

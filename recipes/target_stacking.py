@@ -1,7 +1,9 @@
 """Recipe: target stacking with DQN, GDQN, GDQN+OR, GDQN+DT (the paper's table) plus GDQN+HER,
 GDQN+DT+HER, GDQN+PL and DQN+PL (ours; PL: the placement reward), for 2 / 3 / 4 blocks; SR and OR
 of the best test epoch (the paper's metric) beside the final-epoch SR and the mean SR of the
-last 10 test epochs, mean ± std over seeds.
+last 10 test epochs, mean ± std over seeds, and the policy SR (``--policy-episodes``, on by
+default): each run's best and final checkpoints rolled greedily on 1000 fresh episodes, every one
+to its end, a time-out a failure (``goalrl.experiments.runs.policy_sr``).
 
 Paper SR: DQN 0.70/0.43/0.00, GDQN 0.72/0.67/0.17, GDQN+OR 0.77/0.63/0.55, GDQN+DT 0.78/0.65/0.56;
 OR: DQN 0.70/0.43/0.03, GDQN 0.82/0.76/0.41, GDQN+OR 0.84/0.86/0.73, GDQN+DT 0.88/0.83/0.79.
@@ -26,13 +28,15 @@ from goalrl.agents.config import TrainConfig
 from goalrl.backends import available_backends
 from goalrl.core.paper import STACKING_OR, STACKING_SR, stacking_value
 from goalrl.core.results import Row
-from goalrl.experiments.parser import recipe_parser
+from goalrl.experiments.parser import add_policy_flag, recipe_parser
 from goalrl.experiments.recipe_args import parse_recipe
 from goalrl.experiments.runs import (
+    Columns,
     SeedSummary,
     Variant,
     ceiling_row,
     parse_cells,
+    policy_sr,
     run_sweep,
     stacking_row,
     variants,
@@ -46,6 +50,9 @@ VARIANTS = variants(
     Variant("dqn", "placement"))
 STEPS = {"smoke": 1_000, "default": 200_000, "paper": 1_000_000}
 TRAIN_BACKEND = "grid"  # training stays on the analytic backend (fast); --judge tests
+# how the policy SR's episodes end (goalrl.agents.evaluate: the env the run trained on)
+POLICY_LIMIT = (f"the env's own time limit of n_blocks x (H + W) steps, on the {TRAIN_BACKEND} "
+                "backend the runs trained on, not the judge")
 
 
 def default_judge(scale: str) -> str:
@@ -75,11 +82,12 @@ def judged_rows(blocks: int, summaries: list[SeedSummary], judge: str) -> list[R
             for b in (TRAIN_BACKEND, judge)]
 
 
-def variant_row(blocks: int, variant: str, s: SeedSummary) -> Row:
-    """A cell's SR columns and OR (mean ± std over seeds) beside the paper's SR and OR."""
+def variant_row(blocks: int, variant: str, s: SeedSummary, policy: Columns | None = None) -> Row:
+    """A cell's SR columns, its ``policy`` SR columns and OR (mean ± std over seeds) beside the
+    paper's SR and OR."""
     return stacking_row(f"{blocks} blocks {variant.upper()}", s,
                         {"SR": stacking_value(STACKING_SR, variant, blocks),
-                         "OR": stacking_value(STACKING_OR, variant, blocks)})
+                         "OR": stacking_value(STACKING_OR, variant, blocks)}, policy)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -88,19 +96,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
     p.add_argument("--judge", choices=available_backends(), default=None,
                    help="backend of the test epochs (default: pybullet at paper scale, else grid)")
+    add_policy_flag(p)
     args = parse_recipe(p, argv)
     judge = args.judge or default_judge(args.scale)
     blocks, names = parse_cells(args, VARIANTS, NAME)
     rows, cells = [], {}
     sweep = run_sweep(args, {f"{n} blocks {v}": config_for(args.scale, v, n, judge)
                              for n in blocks for v in names}, args.runs / f"{NAME}_{args.scale}")
+    policy = policy_sr(args, sweep)
     for n in blocks:
         rows.append(ceiling_row(n))
         done = [s for v in names if (s := sweep.summaries[f"{n} blocks {v}"]) is not None]
         for v in names:
             if (s := sweep.summaries[f"{n} blocks {v}"]) is None:
                 continue
-            rows.append(variant_row(n, v, s))
+            rows.append(variant_row(n, v, s, policy.columns(f"{n} blocks {v}")))
             cells[f"{n} {v}"] = sweep.cell(f"{n} blocks {v}")
             print(f"{n} blocks {v}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f} "
                   f"(final {s.final_success_rate:.3f}), OR {s.overlap_ratio:.3f}")
@@ -115,12 +125,13 @@ def main(argv: Sequence[str] | None = None) -> int:
              "Rows in upper case without a paper number are ours, not the paper's. "
              "HER: TorchRL HERReplayBuffer, 'future' goals from next/achieved_goal. "
              "PL (ours): the placement reward, sparse + 1 for a block that comes to rest wholly inside "
-             "the target, - 1 for one with a cell outside.")
+             "the target, - 1 for one with a cell outside."
+             + policy.note(POLICY_LIMIT))
     name = f"{NAME}_paper" if args.scale == "paper" else NAME  # both tables kept side by side
     write_sweep(args, sweep, name, rows,
                 title=f"Target stacking ({args.scale} scale): success rate (SR) and overlap ratio (OR)",
                 config={"blocks": blocks, "variants": names, "judge": judge},
-                notes=notes, extra={"cells": cells})
+                notes=notes, extra={"cells": cells, **policy.extra()})
     return 0
 
 

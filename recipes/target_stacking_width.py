@@ -7,7 +7,9 @@ with slabs side by side on the ground (flag-4-left / right, pyramid-4, wall-4). 
 whether the network is too small for that pool. Each run has the paper table's config (1M steps,
 the stacking env's defaults, trained on grid, test epochs judged by pybullet) with only
 ``hidden`` changed, so the 2 x 64 rows retrain the paper table's GDQN+PL cells and must give its
-numbers again (runs are deterministic). Paper scale writes results/target_stacking_width.{json,md}.
+numbers again (runs are deterministic). Beside them the policy SR (``--policy-episodes``, on by
+default): each run's best and final checkpoints rolled greedily on 1000 fresh episodes, every one
+to its end, a time-out a failure. Paper scale writes results/target_stacking_width.{json,md}.
 
     python recipes/target_stacking_width.py --scale paper --blocks 4 [--widths 64,256] [--workers 2]
 """
@@ -20,9 +22,17 @@ from dataclasses import replace
 
 from goalrl.agents.config import TrainConfig
 from goalrl.core.paper import MLP_WIDTH, STACKING_BLOCKS
-from goalrl.experiments.parser import recipe_parser
+from goalrl.experiments.parser import add_policy_flag, recipe_parser
 from goalrl.experiments.recipe_args import parse_recipe
-from goalrl.experiments.runs import SeedSummary, ceiling_row, run_sweep, stacking_row, write_sweep
+from goalrl.experiments.runs import (
+    PolicySR,
+    SeedSummary,
+    ceiling_row,
+    policy_sr,
+    run_sweep,
+    stacking_row,
+    write_sweep,
+)
 
 NAME = "target_stacking_width"
 STEPS = {"smoke": 1_000, "paper": 1_000_000}
@@ -53,19 +63,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = recipe_parser(__doc__.splitlines()[0], scales=tuple(STEPS))
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--widths", default="64,256", help="comma-separated hidden widths of the Q network")
+    add_policy_flag(p)
     args = parse_recipe(p, argv)
     blocks, widths = [int(b) for b in args.blocks.split(",")], [int(w) for w in args.widths.split(",")]
     if bad := [str(b) for b in blocks if b not in STACKING_BLOCKS] + [str(w) for w in widths if w < 1]:
         p.error(f"unknown block count or width: {', '.join(bad)}")
     sweep = run_sweep(args, {f"{n} blocks w{w}": config_for(args.scale, n, w)
                              for n in blocks for w in widths}, args.runs / f"{NAME}_{args.scale}")
-    rows, cells = [], {}
+    rows, cells, policy = [], {}, policy_sr(args, sweep)
     for n in blocks:
         rows.append(ceiling_row(n))
         for w in widths:
             if (s := sweep.summaries[f"{n} blocks w{w}"]) is None:
                 continue
-            rows.append(stacking_row(f"{n} blocks {label_of(w)}", s))  # ours: no paper number
+            rows.append(stacking_row(f"{n} blocks {label_of(w)}", s,  # ours: no paper number
+                                     policy=policy.columns(f"{n} blocks w{w}")))
             cells[f"{n} w{w}"] = sweep.cell(f"{n} blocks w{w}")
             print(f"{n} blocks 2 x {w}: SR {s.success_rate:.3f} ± {s.success_rate_std:.3f}, "
                   f"last-10 {s.last_success_rate:.3f}")
@@ -73,12 +85,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_sweep(args, sweep, NAME, rows,
                 title="Target stacking, paper scale: Q-network width (ours), SR and OR",
                 config={"blocks": blocks, "widths": widths, "steps": STEPS[args.scale], "judge": JUDGE},
-                notes=_notes(args.scale, len(sweep.seeds), same, judged),
-                extra={"cells": cells})
+                notes=_notes(args.scale, len(sweep.seeds), same, judged, policy),
+                extra={"cells": cells, **policy.extra()})
     return 0
 
 
-def _notes(scale: str, seeds: int, same: int, judged: int) -> str:
+def _notes(scale: str, seeds: int, same: int, judged: int, policy: PolicySR) -> str:
     return (f"Scale {scale} ({STEPS[scale]} training steps per run), {seeds} seeds; GDQN+PL (ours: the "
             "placement reward) on the v1 pools, trained on grid, test epochs judged by "
             f"{JUDGE}; every setting but the Q network's hidden width is the "
@@ -87,7 +99,9 @@ def _notes(scale: str, seeds: int, same: int, judged: int) -> str:
             "final / last-10 SR of the same runs, mean ± std over seeds. The paper has no placement "
             "reward and no width study: every row is ours. "
             f"Final policies judged by grid and by the judge alike (SR, OR, episodes): {same} of "
-            f"{judged} runs.")
+            f"{judged} runs." + policy.note("the env's own time limit of n_blocks x (H + W) "
+                                            "steps, on the grid backend the runs trained on, "
+                                            "not the judge"))
 
 
 if __name__ == "__main__":

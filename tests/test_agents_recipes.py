@@ -13,6 +13,9 @@ import pytest
 
 from goalrl.core.provenance import digest
 from goalrl.core.results import SR_COLUMNS
+from goalrl.experiments.runs import POLICY_COLUMNS
+
+POLICY = set(POLICY_COLUMNS.values())  # the policy SR columns, on by default
 
 
 def smoke(tmp_path: Path, *extra: str) -> list[str]:
@@ -27,8 +30,8 @@ def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
     assert labels == ["5x5 DQN", "5x5 GDQN", "7x7 DQN", "7x7 GDQN"]
     assert [row["paper"]["SR"] for row in res["rows"]] == [0.67, 0.97, 0.67, 0.95]
     episodes = {"episodes/epoch", "episodes at best"}  # finished episodes per test epoch
-    assert all(set(row["ours"]) == set(SR_COLUMNS) | episodes for row in res["rows"])
-    assert all(set(row["spread"]) == set(SR_COLUMNS) for row in res["rows"])  # 2 seeds: a spread
+    assert all(set(row["ours"]) == set(SR_COLUMNS) | episodes | POLICY for row in res["rows"])
+    assert all(set(row["spread"]) == set(SR_COLUMNS) | POLICY for row in res["rows"])  # 2 seeds
     runs = res["extra"]["cells"]["5x5 GDQN"]["runs"]
     for run in runs:  # the per-epoch history is kept; final and last-10 come from it
         assert len(run["success_rate_history"]) == 5
@@ -47,6 +50,23 @@ def test_gridworld_recipe_smoke(tmp_path: Path, load_recipe) -> None:
     md = (tmp_path / "results" / "gridworld_navigation.md").read_text()
     assert "| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) |" in md
     assert "| 5x5 GDQN |" in md and "Provenance: commit " in md
+    evals = res["extra"]["policy_sr"]["runs"]["gdqn navigation 5x5"]
+    assert [e["seed"] for e in evals] == [0, 1] and res["extra"]["policy_sr"]["episodes"] == 100
+    rates = [e["best"]["success_rate"] for e in evals]
+    assert row["ours"]["policy SR (best ckpt)"] == statistics.fmean(rates)
+    assert row["spread"]["policy SR (best ckpt)"] == statistics.pstdev(rates)
+    assert all(sum(e[w]["counts"].values()) == 100 for e in evals for w in ("best", "final"))
+    assert "every episode run to its end" in res["notes"]
+    # --policy-episodes 0: the table as it was before the policy SR, the same numbers
+    assert load_recipe("gridworld_navigation").main(
+        smoke(tmp_path, "--seeds", "2", "--reuse-only", "--policy-episodes", "0")) == 0
+    off = json.loads((tmp_path / "results" / "gridworld_navigation.json").read_text())
+    assert off["columns"] == [c for c in res["columns"] if c not in POLICY]
+    assert set(off["extra"]) == {"cells"} and "Policy SR" not in off["notes"]
+    assert [r["ours"] for r in off["rows"]] == [
+        {k: v for k, v in r["ours"].items() if k not in POLICY} for r in res["rows"]]
+    assert [r["spread"] for r in off["rows"]] == [
+        {k: v for k, v in r["spread"].items() if k not in POLICY} for r in res["rows"]]
 
 
 def _tamper_code(run: Path) -> None:
@@ -72,10 +92,11 @@ def test_stacking_recipe_smoke_and_reuse(tmp_path: Path, load_recipe) -> None:
     assert first["rows"][2]["paper"] == {"SR": None, "OR": None}  # ours: no paper number
     assert first["extra"]["cells"]["2 gdqn+pl"]["config"]["reward"] == "placement"
     assert first["rows"][1]["ours"]["OR"] is not None
-    assert all(set(row["ours"]) == {*SR_COLUMNS, "OR"} and row["spread"] == {}  # one seed
-               for row in first["rows"])
+    assert all(set(row["ours"]) == {*SR_COLUMNS, *POLICY, "OR"}  # one seed: only the SE
+               and set(row["spread"]) == POLICY for row in first["rows"])
     assert "goalrl/agents/trainer.py" in first["provenance"]["code"]["files"]
-    assert "| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) | OR (ours) | OR (paper) |" \
+    assert ("| SR (ours) | SR (paper) | final SR (ours) | last-10 SR (ours) | policy SR (best ckpt) "
+            "(ours) | policy SR (final ckpt) (ours) | OR (ours) | OR (paper) |") \
         in path.with_suffix(".md").read_text()
     assert recipe.main([*argv, "--reuse-only"]) == 0  # runs from the workers reused in-process
     assert json.loads(path.read_text())["rows"] == [ceiling, *first["rows"]]

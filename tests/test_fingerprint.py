@@ -51,6 +51,23 @@ def test_replay_args_drop_the_flags_a_replay_sets_itself() -> None:
     assert replay_args(argv) == ["--scale", "paper", "--blocks", "4"]
 
 
+@pytest.mark.parametrize(("recipe", "taken", "args", "added"), [
+    ("recipes/gridworld_navigation.py", "2026-12-22T00:11:29Z", ["--seeds", "3"], True),
+    ("recipes/target_stacking.py", "2026-12-22T00:14:10Z", [], True),
+    ("recipes/target_stacking_width.py", "2026-12-22T00:15:24Z", [], True),
+    ("recipes/baxter_target_stacking.py", "2026-12-22T00:11:24Z", [], True),
+    ("recipes/gridworld_navigation.py", "2026-12-22T03:00:00Z", [], False),  # recorded with it
+    ("recipes/target_stacking.py", "2026-12-22T00:14:10Z", ["--policy-episodes=9"], False),
+    ("recipes/target_stacking_unseen.py", "2026-12-22T00:14:39Z", [], False),  # no such flag
+])
+def test_rl_files_before_the_policy_sr_replay_without_it(recipe: str, taken: str, args: list[str],
+                                                           added: bool) -> None:
+    from goalrl.core.replay import entry_args
+
+    entry = {"recipe": recipe, "args": args, "baseline": {"time_utc": taken}}
+    assert entry_args(entry) == [*args, *(["--policy-episodes", "0"] if added else [])]
+
+
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A copy of the checkout's code with one results file and its fingerprint baseline."""

@@ -47,6 +47,7 @@ def test_gridworld_fingerprint(tmp_path: Path, load_recipe) -> None:
     assert len(res["rows"]) == 4
     runs = [run for cell in res["extra"]["cells"].values() for run in cell["runs"]]
     assert len(set(_hashes(runs))) == 4 and all(len(r["success_rate_history"]) == 2 for r in runs)
+    assert res["extra"]["policy_sr"]["episodes"] == 4  # the policy SR at the fingerprint's budget
 
 
 def test_target_stacking_fingerprint_trains_under_reuse_only(tmp_path: Path, load_recipe) -> None:

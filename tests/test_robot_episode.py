@@ -106,7 +106,10 @@ def test_recipe_smoke(tmp_path: Path):
     assert res["config"]["reward"] == "placement"  # the best variant, GDQN+PL
     assert (tmp_path / "runs" / "smoke" / "gdqn_pl_2b" / "results.json").is_file()
     assert res["rows"][0]["label"] == "2 blocks, the policy's training run (5 test epochs)"
-    assert set(res["rows"][0]["ours"]) == {"SR", "final SR", "last-10 SR"}
+    policy = {"policy SR (best ckpt)", "policy SR (final ckpt)"}  # on by default, ± its SE
+    assert set(res["rows"][0]["ours"]) == {"SR", "final SR", "last-10 SR", *policy}
+    assert set(res["rows"][0]["spread"]) == policy
+    assert res["extra"]["2 blocks"]["policy_sr"]["episodes"] == 100  # smoke scale
     assert res["rows"][-1]["label"] == "2 blocks, Baxter-executed (1 ep.)"
     executed = [e for e in res["extra"]["2 blocks"]["robot_episodes"] if e["errors_mm"]]
     if executed:  # the smoke policy released a block: Baxter placed it and it was recorded

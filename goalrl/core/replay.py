@@ -51,6 +51,10 @@ class ChangedDefault:
 CHANGED_DEFAULTS = (
     # the stability recipes' camera: "fixed" until the group camera (goalrl.towers.framing)
     ChangedDefault("--camera", "fixed", "recipes/stability_", "2026-12-22T02:00:00Z"),
+    # the RL tables' policy SR columns (goalrl.experiments.runs.policy_sr, issue 35): none before
+    *(ChangedDefault("--policy-episodes", "0", f"recipes/{name}.py", "2026-12-22T02:00:00Z")
+      for name in ("target_stacking", "target_stacking_width", "gridworld_navigation",
+                   "baxter_target_stacking")),
 )
 
 

@@ -7,8 +7,9 @@ Every recipe: ``--scale``, ``--runs``, ``--results``, ``--executor``, ``--worker
 ``--no-progress`` and ``--fingerprint`` (the cells of ``--scale`` at a tiny budget, never
 reusing a finished run: ``goalrl.core.fingerprint``). Seed sweeps (the RL tables) add ``--seeds N`` and ``--reuse-only``; single-seed
 recipes ``--seed S``; the stability recipes the dataset and model flags (``--data``,
-``--data-root``, ``--model``, ``--threads``, ``--reuse``, ``--per-group``, ``--epochs``). Recipe
-specific flags are added to the returned parser.
+``--data-root``, ``--model``, ``--threads``, ``--reuse``, ``--per-group``, ``--epochs``); the RL
+recipes ``--policy-episodes N`` (``add_policy_flag``). Recipe specific flags are added to the
+returned parser.
 """
 
 from __future__ import annotations
@@ -50,6 +51,22 @@ def recipe_parser(
     if stability:
         _stability_flags(p)
     return p
+
+
+def add_policy_flag(p: argparse.ArgumentParser) -> None:
+    """``--policy-episodes N``: the RL recipes' policy SR columns (``goalrl.experiments.runs.
+    policy_sr``), on by default; 0 turns them off (the tables as they were before them)."""
+    p.add_argument("--policy-episodes", type=_count, default=None, metavar="N",
+                   help="greedy episodes per checkpoint (best, final) for the policy SR columns "
+                        "(default: 1000; 100 at smoke scale; 4 under --fingerprint); 0: no policy "
+                        "SR columns")
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):

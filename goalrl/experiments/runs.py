@@ -7,8 +7,11 @@ folder)``: the configs are cut to the fingerprint's budget under ``--fingerprint
 ``--executor``, ``--reuse-only`` and the progress bars from its ``RecipeArgs``; the ``Sweep`` it
 returns holds the configs as run (recorded in ``extra.cells``), the summaries, and the wall time
 to report. ``write_sweep`` writes the table (``config``: scale, seeds, the recipe's own keys,
-``args.marks()``). ``Variant`` names a cell's agent, reward, HER, steps and width as the tables
-do (``gdqn+dt+her``, ``gdqn+pl+w256+3x``); ``parse_cells`` reads ``--blocks`` / ``--variants``.
+``args.marks()``). ``policy_sr(args, sweep)`` rolls each finished run's best and final
+checkpoints on fresh episodes (``--policy-episodes``) for the tables' policy SR columns beside
+the paper's best-epoch SR (``PolicySR``). ``Variant`` names a cell's agent, reward, HER, steps
+and width as the tables do (``gdqn+dt+her``, ``gdqn+pl+w256+3x``); ``parse_cells`` reads
+``--blocks`` / ``--variants``.
 
 A finished run is reused only when its config equals the new one AND its recorded code is
 unchanged (``goalrl.core.provenance.same_code`` rehashes the files it names); a run written
@@ -26,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from goalrl.agents.config import TrainConfig
+from goalrl.agents.evaluate import DEFAULT_SEED, FINGERPRINT_EPISODES, evaluate_checkpoint
 from goalrl.agents.trainer import train
 from goalrl.core.paper import MLP_WIDTH, STACKING_BLOCKS
 from goalrl.core.provenance import note_code, same_code
@@ -285,13 +289,104 @@ def write_sweep(args: RecipeArgs, sweep: Sweep, name: str, rows: Sequence[Row], 
                   extra=sweep.fingerprint_extra() if extra is None else extra)
 
 
-def stacking_row(label: str, s: SeedSummary, paper: dict[str, float | None] | None = None) -> Row:
-    """A stacking cell's SR columns and OR, mean ± std over seeds (no spread with one seed),
-    beside ``paper``."""
+def stacking_row(label: str, s: SeedSummary, paper: dict[str, float | None] | None = None,
+                 policy: Columns | None = None) -> Row:
+    """A stacking cell's SR columns, its ``policy`` SR columns (``PolicySR.columns``; none when
+    None) and OR, mean ± std over seeds (no spread with one seed), beside ``paper``."""
     sr, spread = s.sr_metrics()
+    ours, more = policy or ({}, {})
+    spread = {**spread, **more}
     if len(s.runs) > 1:
         spread = {**spread, "OR": s.overlap_ratio_std or 0.0}
-    return Row(label, {**sr, "OR": s.overlap_ratio}, paper or {}, spread)
+    return Row(label, {**sr, **ours, "OR": s.overlap_ratio}, paper or {}, spread)
+
+
+# ----------------------------------------------------------------- the policy SR
+# greedy episodes per checkpoint for the policy SR columns (FINGERPRINT_EPISODES under --fingerprint)
+POLICY_EPISODES = {"smoke": 100, "default": 1_000, "paper": 1_000}
+POLICY_COLUMNS = {"best": "policy SR (best ckpt)", "final": "policy SR (final ckpt)"}
+Columns = tuple[dict[str, float | None], dict[str, float]]  # a row's values and their spread
+
+
+def policy_episodes(args: RecipeArgs) -> int:
+    """Greedy episodes per checkpoint for the policy SR columns: 0 (off) under
+    ``--policy-episodes 0``, ``FINGERPRINT_EPISODES`` under ``--fingerprint``, else the flag's
+    value or the scale's (``POLICY_EPISODES``)."""
+    n = args.options.get("policy_episodes")
+    if n == 0:
+        return 0
+    if args.fingerprint:
+        return FINGERPRINT_EPISODES
+    return n or POLICY_EPISODES.get(args.scale, POLICY_EPISODES["paper"])
+
+
+def evaluate_run(run: Path, episodes: int) -> dict[str, dict[str, Any]]:
+    """Per checkpoint of ``run`` (best, final): its SR over ``episodes`` fresh episodes, each run
+    to its end, a time-out a failure (``evaluate_checkpoint``, seed ``DEFAULT_SEED``), with the
+    binomial standard error and the outcome counts."""
+    out = {}
+    for which in POLICY_COLUMNS:
+        ev = evaluate_checkpoint(run, which=which, episodes=episodes)
+        out[which] = {"success_rate": ev.success_rate, "se": ev.standard_error,
+                      "counts": ev.counts()}
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicySR:
+    """The policy SR of a table's runs: per label, each seed's ``evaluate_run`` (with its
+    training ``seed``); no label when the columns are off."""
+
+    episodes: int
+    runs: dict[str, list[dict[str, Any]]]
+
+    def columns(self, label: str) -> Columns:
+        """The label's policy SR columns, the mean over its runs, with their spread: the std over
+        runs, or the binomial SE of a single run; nothing for a label without runs."""
+        evals = self.runs.get(label) or []
+        if not evals:
+            return {}, {}
+        ours: dict[str, float | None] = {}
+        spread: dict[str, float] = {}
+        for which, column in POLICY_COLUMNS.items():
+            rates = [e[which]["success_rate"] for e in evals]
+            ours[column] = statistics.fmean(rates)
+            spread[column] = statistics.pstdev(rates) if len(rates) > 1 else evals[0][which]["se"]
+        return ours, spread
+
+    def extra(self) -> dict[str, Any]:
+        """The results file's ``extra.policy_sr`` (every run's rates, SE and outcome counts);
+        nothing when off."""
+        if not self.runs:
+            return {}
+        return {"policy_sr": {"episodes": self.episodes, "episode_seed": DEFAULT_SEED,
+                              "runs": self.runs}}
+
+    def note(self, limit: str) -> str:
+        """The notes' sentences on the policy SR columns ('' when off); ``limit`` says how the
+        env's episodes end (its time limit)."""
+        if not self.runs:
+            return ""
+        se = max(e[w]["se"] for evals in self.runs.values() for e in evals for w in POLICY_COLUMNS)
+        return (f" Policy SR (ours): the best test epoch's checkpoint (the one the paper reports) "
+                f"and the final one, each rolled greedily on {self.episodes} fresh episodes (seed "
+                f"{DEFAULT_SEED}), every episode run to its end ({limit}) and a time-out counted "
+                "as a failure; the paper's best-epoch SR is instead the highest of a run's ~100 "
+                "short test epochs, each counting only the episodes that finish inside it, so it "
+                "picks the luckiest epoch, where the policy SR measures what the reported "
+                "checkpoint does. Each run's binomial standard error sqrt(p (1 - p) / n) is at "
+                f"most {se:.3f} here (each run's rate, SE and outcomes: extra.policy_sr); ± std "
+                "over seeds, ± that SE for a single run.")
+
+
+def policy_sr(args: RecipeArgs, sweep: Sweep) -> PolicySR:
+    """``evaluate_run`` of every seed of each finished label of ``sweep`` with
+    ``policy_episodes(args)`` episodes (nothing under ``--policy-episodes 0``)."""
+    n = policy_episodes(args)
+    done = [label for label, s in sweep.summaries.items() if s is not None] if n else []
+    return PolicySR(n, {label: [{"seed": seed, **evaluate_run(run, n)} for seed, run in
+                                zip(sweep.seeds, sweep.run_dirs(label), strict=True)]
+                        for label in done})
 
 
 def ceiling_row(blocks: int) -> Row:
