@@ -54,6 +54,10 @@ CHANGED_DEFAULTS = (
     # the unseen recipes' train / held-out split: by the absolute grid (stacking-unseen v0) until
     # the shape split (v1, goalrl.envs.random_targets.split_of_shape); the prefix names the three
     ChangedDefault("--split-by", "grid", "recipes/target_stacking_unseen", "2026-12-22T02:00:00Z"),
+    # the RL tables' policy SR columns (goalrl.experiments.runs.policy_sr, issue 35): none before
+    *(ChangedDefault("--policy-episodes", "0", f"recipes/{name}.py", "2026-12-22T02:00:00Z")
+      for name in ("target_stacking", "target_stacking_width", "gridworld_navigation",
+                   "baxter_target_stacking")),
 )
 
 
