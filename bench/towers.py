@@ -32,6 +32,7 @@ from goalrl.core.io import atomic_write_text
 from goalrl.core.provenance import provenance
 from goalrl.scene import Scene
 from goalrl.towers.sampling import BLOCK_SIZE, GENERATORS, SCENE_GROUPS, sample_tower, scene_rng
+from goalrl.towers.jobs import CAMERAS, DEFAULT_CAMERA
 
 OUT = Path(__file__).parent / "results" / "towers.json"
 IMG = Path(__file__).parent.parent / "docs" / "img"
@@ -100,18 +101,21 @@ def statistics(groups: list[str], generators: list[str], draws: int, seed: int) 
     return {"draws": draws, "seed": seed, "results": results}
 
 
-def contact_sheets(generators: list[str]) -> list[Path]:
-    """docs/img/towers_<generator>.png: the first natural tower of every group, rendered and labelled."""
+def contact_sheets(generators: list[str], camera: str = DEFAULT_CAMERA) -> list[Path]:
+    """docs/img/towers_<generator>[_<camera>].png (no suffix: the default camera): the first natural
+    tower of every group, rendered and labelled."""
     from goalrl.towers.contact_sheet import contact_sheet
     from goalrl.towers.writer import GenerateConfig, generate
 
     out = []
+    suffix = "" if camera == DEFAULT_CAMERA else f"_{camera}"
     with tempfile.TemporaryDirectory(prefix="goalrl-towers-") as tmp:
         for gen in generators:
             config = GenerateConfig(groups=SCENE_GROUPS, per_group=1, generator=gen,
-                                    natural_rate=True, image_size=SHEET_SIZE)
+                                    natural_rate=True, image_size=SHEET_SIZE, camera=camera)
             generate(Path(tmp) / gen, config, workers=1, progress=False)
-            out.append(contact_sheet(Path(tmp) / gen, IMG / f"towers_{gen}.png", n=len(SCENE_GROUPS)))
+            out.append(contact_sheet(Path(tmp) / gen, IMG / f"towers_{gen}{suffix}.png",
+                                     n=len(SCENE_GROUPS)))
     return out
 
 
@@ -122,10 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generators", default=",".join(GENERATORS.names()))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--contact-sheets", action="store_true", help="write docs/img/towers_*.png only")
+    ap.add_argument("--camera", default=DEFAULT_CAMERA, choices=CAMERAS.names(),
+                    help="the contact sheets' camera (default: the datasets' default)")
     args = ap.parse_args(argv)
     generators = [GENERATORS.check(g) for g in args.generators.split(",")]
     if args.contact_sheets:
-        for path in contact_sheets(generators):
+        for path in contact_sheets(generators, args.camera):
             print(path)
         return 0
     groups = list(SCENE_GROUPS) if args.groups == "all" else args.groups.split(",")

@@ -103,14 +103,16 @@ def test_predict_images_matches_evaluation(trained: tuple[Path, dict], tiny: Pat
         predict_images(run, [image_path(tiny, rows[0], mask=True)], masks=True)
 
 
-def test_same_seed_same_model(tiny: Path, tmp_path: Path) -> None:
-    states = []
+@pytest.mark.parametrize("model", ["resnet", "vgg"])
+def test_same_seed_same_model(tiny: Path, tmp_path: Path, model: str) -> None:
+    states, evals = [], []
     for name in ("a", "b"):
         cfg = TrainConfig(data=str(tiny), out=str(tmp_path / name), epochs=1, image_size=32,
-                          model="resnet", seed=3, progress=False)
-        fit(cfg)
+                          model=model, seed=3, progress=False)
+        evals.append(fit(cfg))
         states.append(load_model(tmp_path / name).model.state_dict())
     assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+    assert evals[0]["accuracy"] == evals[1]["accuracy"]  # to the last digit, on CPU
 
 
 def test_cli_train_eval_record_and_errors(tiny: Path, tmp_path: Path, capsys) -> None:

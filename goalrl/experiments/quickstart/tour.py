@@ -114,9 +114,14 @@ def stage_vision(report: Report, out: Path, data: Path, scale: QuickstartScale, 
     ev = fit(cfg)
     wall = time.perf_counter() - t0
     print(f"stability classifier: test accuracy {ev['accuracy']:.3f}")
-    rows = [{"group": g, "accuracy": a} for g, a in ev["accuracy_per_group"].items()]
+    verdict = baseline_verdict(ev)
+    print(verdict)
+    majority = ev.get("majority_baseline_per_group", {})
+    rows = [{"group": g, "accuracy": a, "majority baseline": majority.get(g)}
+            for g, a in ev["accuracy_per_group"].items()]
     body = (f"Test accuracy **{ev['accuracy']:.3f}** after {scale.vision_epochs} epochs "
-            f"({wall:.0f} s).\n\n" + records_table(rows) + "\n\n![learning curve](vision-run/learning_curve.png)")
+            f"({wall:.0f} s). {verdict}\n\n" + records_table(rows)
+            + "\n\n![learning curve](vision-run/learning_curve.png)")
     try:
         res = analyze(load_model(run), data, np.random.default_rng(seed), limit=4, progress=progress)
         ex = res.examples[:4]
@@ -128,6 +133,21 @@ def stage_vision(report: Report, out: Path, data: Path, scale: QuickstartScale, 
         body += f"\n\n(CAM examples skipped: {exc})"
     report.add("Visual stability prediction", body)
     return ev
+
+
+NEAR_BASELINE = 0.05  # a classifier this close to guessing the majority class has learnt nothing
+
+
+def baseline_verdict(ev: dict[str, Any]) -> str:
+    """One plain sentence: whether the classifier beats guessing the majority class of each group
+    by more than ``NEAR_BASELINE``, naming the groups where it does not."""
+    majority = ev.get("majority_baseline_per_group", {})
+    near = [g for g, a in ev["accuracy_per_group"].items()
+            if g in majority and a - majority[g] <= NEAR_BASELINE]
+    if not near:
+        return "It beats guessing the majority class by more than 5 points on every group."
+    return (f"It is within 5 points of guessing the majority class on {', '.join(near)}: there it "
+            "has not learnt to see stability (more scenes or epochs are needed).")
 
 
 def stage_rl(report: Report, out: Path, scale: QuickstartScale, seed: int,
