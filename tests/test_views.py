@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,17 @@ SIZE = 64
 
 @pytest.fixture(scope="module")
 def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fixed-camera dataset: ``View()`` is its camera."""
     root = tmp_path_factory.mktemp("views") / "src"
+    generate(root, GenerateConfig(groups=GROUPS, per_group=2, image_size=SIZE, seed=3,
+                                  camera="fixed"), workers=1, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def grouped(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A group-camera dataset (the default of new datasets): one scale per group."""
+    root = tmp_path_factory.mktemp("views") / "grouped"
     generate(root, GenerateConfig(groups=GROUPS, per_group=2, image_size=SIZE, seed=3), workers=1,
              progress=False)
     return root
@@ -97,9 +108,128 @@ def test_cli_draws_a_view_and_refuses_a_missing_source(source, tmp_path, capsys)
     assert capsys.readouterr().out == f"{out}: 4 scenes drawn from view e30-w16m at {SIZE} px\n"
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["view"]["elevation_deg"] == 30.0
+    assert set(meta["view"]) == {"elevation_deg", "window_m", "fov_deg", "image_size", "distance_m",
+                                 "source", "source_index_sha256"}  # as before the side view
     assert meta["view"]["fov_deg"] == round(View(30, 16.0).fov_deg, 6)
     assert cli_main(["data", "view", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
     assert capsys.readouterr().err.startswith("goalrl: error: ")
+
+
+def _towers(tmp_path: Path, like: Path, scenes: dict[str, list[dict]], scale: bool = True) -> Path:
+    """A dataset of hand-built ``scenes`` (id -> blocks) in group 4B-3D-Uni of ``like``, each row
+    at that group's scale in ``like`` (none: ``scale=False``, as a fit-camera dataset)."""
+    root = tmp_path / "hand"
+    (root / "images").mkdir(parents=True)
+    for name in (layout.METADATA_NAME, layout.SUMMARY_NAME):
+        (root / name).write_bytes((like / name).read_bytes())
+    ppm = next(r["pixels_per_metre"] for r in layout.read_index(like) if r["group"] == "4B-3D-Uni")
+    rows = [{"file_name": f"{i}.png", "id": i, "group": "4B-3D-Uni", "split": "test",
+             "stable": True, "blocks": blocks, **({"pixels_per_metre": ppm} if scale else {})}
+            for i, blocks in scenes.items()]
+    layout.write_index(root, rows)
+    return root
+
+
+def _two_blocks(dx: float = 0.0, dy: float = 0.0) -> list[dict]:
+    """A 3 x 1 x 1 m block (long side along x) with another on it, moved ``dx``, ``dy`` m."""
+    return [{"center": [0.0, 0.0, 0.5], "size": [3.0, 1.0, 1.0], "yaw": 0.0},
+            {"center": [dx, dy, 1.5], "size": [3.0, 1.0, 1.0], "yaw": 0.0}]
+
+
+def _cubes() -> list[dict]:
+    """Two 1 m cubes, one on the other: the same from the front and the side."""
+    return [{"center": [0.0, 0.0, z], "size": [1.0, 1.0, 1.0], "yaw": 0.0} for z in (0.5, 1.5)]
+
+
+def _lean(mask_png: Path) -> float:
+    """Columns (px) from the centre of the mask's lowest fifth of rows to its highest fifth's
+    (right: > 0): the lower block's bottom, the upper block's top."""
+    mask = np.asarray(Image.open(mask_png)) > 0
+    rows = np.nonzero(mask.any(axis=1))[0]
+    fifth = max(1, len(rows) // 5)
+    top, bottom = mask[rows[:fifth]], mask[rows[-fifth:]]
+    return float(np.nonzero(top)[1].mean() - np.nonzero(bottom)[1].mean())
+
+
+def test_the_side_view_shows_a_move_in_depth_and_the_front_view_one_across(grouped, tmp_path) -> None:
+    src = _towers(tmp_path, grouped, {"straight": _two_blocks(), "deep": _two_blocks(dy=0.8),
+                                      "across": _two_blocks(dx=0.8), "cubes": _cubes()})
+    size = 128
+    front, side = tmp_path / "front", tmp_path / "side"
+    render_view(src, front, View(own_scale=True), size, progress=False)
+    render_view(src, side, View.side(), size, progress=False)
+    ppm = layout.read_index(side)[0]["pixels_per_metre"]
+    assert ppm == layout.read_index(front)[0]["pixels_per_metre"] > 10  # one scale in both
+    lean = {(v, i): _lean(root / "masks" / f"{i}.png")
+            for v, root in (("front", front), ("side", side)) for i in ("straight", "deep", "across")}
+    assert abs(lean["front", "straight"]) < 0.5 and abs(lean["side", "straight"]) < 0.5
+    assert abs(lean["front", "deep"]) < 0.5  # the front camera cannot see a move in depth
+    assert lean["side", "deep"] == pytest.approx(0.8 * ppm, abs=1.0)  # image right = +y
+    assert lean["front", "across"] == pytest.approx(0.8 * ppm, abs=1.0)  # image right = +x
+    assert abs(lean["side", "across"]) < 0.5
+    # the same scale and elevation: a tower as deep as it is wide looks the same size in both
+    spans = [[(lambda on: (on[0], on[-1]))(np.nonzero((np.asarray(
+        Image.open(root / "masks" / "cubes.png")) > 0).any(axis=axis))[0]) for axis in (1, 0)]
+        for root in (front, side)]
+    assert np.abs(np.subtract(spans[0], spans[1])).max() <= 1  # rows and columns, px
+    e = math.radians(render.ELEVATION_DEG)  # 2 m of front faces and 1 m of top face, at ppm
+    assert spans[0][0][1] - spans[0][0][0] + 1 == pytest.approx(ppm * (2 * math.cos(e) + math.sin(e)),
+                                                                abs=1.5)
+
+
+def test_own_scale_at_the_front_redraws_a_group_camera_dataset_byte_for_byte(grouped, tmp_path) -> None:
+    out = tmp_path / "own"
+    assert render_view(grouped, out, View(own_scale=True), SIZE, progress=False) == 4
+    assert _pngs(out, "images") == _pngs(grouped, "images")
+    assert _pngs(out, "masks") == _pngs(grouped, "masks")
+    assert ([r["pixels_per_metre"] for r in layout.read_index(out)]
+            == [r["pixels_per_metre"] for r in layout.read_index(grouped)])
+
+
+def test_own_scale_keeps_each_rows_scale_at_another_image_size(grouped, tmp_path) -> None:
+    out = tmp_path / "side"
+    render_view(grouped, out, View.side(), 2 * SIZE, progress=False)
+    src, rows = layout.read_index(grouped), layout.read_index(out)
+    assert len({r["pixels_per_metre"] for r in src}) == 2  # one scale per group
+    assert [r["pixels_per_metre"] for r in rows] == pytest.approx(
+        [2 * r["pixels_per_metre"] for r in src], abs=2e-6)
+    assert [r["stable"] for r in rows] == [r["stable"] for r in src]
+    entry = view_of(out)
+    assert entry is not None and entry["azimuth_deg"] == 90 and entry["own_scale"] is True
+    assert entry["image_size"] == 2 * SIZE and View.side().name == "e12-own-a90"
+    again = tmp_path / "side-of-side"  # a view's rows hold its scale at its own size
+    render_view(out, again, View(own_scale=True), SIZE, progress=False)
+    assert [r["pixels_per_metre"] for r in layout.read_index(again)] == pytest.approx(
+        [r["pixels_per_metre"] for r in src], abs=2e-6)
+
+
+def test_the_side_view_names_and_errors(grouped, tmp_path) -> None:
+    assert View.from_name("e12-own-a90") == View.side() == View(12, None, 90.0, True)
+    assert View.from_name("e30-w16m-a270") == View(30, 16.0, 270.0)
+    assert View.from_name("e12-full").name == "e12-full" and View(azimuth_deg=90).name == "e12-full-a90"
+    with pytest.raises(ValueError, match=r"^azimuth must be in \[0, 360\) degrees \(0 the front, 90 "
+                                         r"the side\), got 360$"):
+        View(azimuth_deg=360)
+    with pytest.raises(ValueError, match=r"^a view has one scale: a window \(--window\) or the "
+                                         r"source rows' own \(--own-scale\), not both$"):
+        View(window_m=16.0, own_scale=True)
+    bare = _towers(tmp_path, grouped, {"straight": _two_blocks()}, scale=False)
+    message = (f"{bare}: --own-scale needs each row's pixels_per_metre, and scene straight has none "
+               "(a dataset of the fit camera, or made before scales were recorded)")
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        render_view(bare, tmp_path / "no", View.side(), SIZE, progress=False)
+    assert not (tmp_path / "no").exists()  # refused before anything is written
+
+
+def test_cli_draws_the_side_view(grouped, tmp_path, capsys) -> None:
+    out = tmp_path / "cli-side"
+    assert cli_main(["data", "view", str(grouped), "--out", str(out), "--azimuth", "90",
+                     "--own-scale", "--image-size", str(SIZE), "--no-progress"]) == 0
+    assert capsys.readouterr().out == f"{out}: 4 scenes drawn from view e12-own-a90 at {SIZE} px\n"
+    assert json.loads((out / "metadata.json").read_text())["view"]["azimuth_deg"] == 90.0
+    assert cli_main(["data", "view", str(grouped), "--out", str(tmp_path / "x"), "--window", "16",
+                     "--own-scale"]) == 2
+    assert capsys.readouterr().err.startswith("goalrl: error: a view has one scale: ")
 
 
 def test_views_recipe_smoke_tabulates_every_view_beside_the_paper(tmp_path, load_recipe) -> None:

@@ -41,8 +41,9 @@ def _register_view(data_sub: argparse._SubParsersAction) -> None:
     p = data_sub.add_parser(
         "view",
         help="draw a finished dataset's scenes again from another camera (same labels, no physics)",
-        description="Render every scene of SRC from another front camera into a new dataset "
-                    "(goalrl.towers.views; images and masks, no after frames).",
+        description="Render every scene of SRC from another camera into a new dataset "
+                    "(goalrl.towers.views; images and masks, no after frames). The side view at "
+                    "the dataset's own scale: --azimuth 90 --own-scale.",
     )
     p.add_argument("src", help="a dataset folder written by `goalrl data generate`")
     p.add_argument("--out", required=True, help="output folder (new or empty)")
@@ -52,6 +53,14 @@ def _register_view(data_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window", type=float, default=None,
                    help="metres seen across the image at the tower's centre, the same for every "
                         "scene (default: None, the generator's fixed field of view)")
+    p.add_argument("--azimuth", type=float, default=0.0,
+                   help="where the camera stands around the tower, degrees counter-clockwise seen "
+                        "from above: 0 the front (on -y), 90 the side (on +x, looking along -x, "
+                        "image right = +y) (default: 0)")
+    p.add_argument("--own-scale", action="store_true",
+                   help="each scene at its own row's pixels_per_metre (rescaled to --image-size) "
+                        "instead of one window for every scene: a group-camera dataset's group "
+                        "scale (not with --window)")
     p.add_argument("--image-size", type=int, default=128, help="image side, px (default: 128)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -72,7 +81,8 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_view(args: argparse.Namespace) -> int:
     from goalrl.towers.views import View, render_view
 
-    view = View(elevation_deg=args.elevation, window_m=args.window)
+    view = View(elevation_deg=args.elevation, window_m=args.window, azimuth_deg=args.azimuth,
+                own_scale=args.own_scale)
     n = render_view(args.src, args.out, view, args.image_size, args.workers,
                     progress=not args.no_progress)
     print(f"{args.out}: {n} scenes drawn from view {view.name} at {args.image_size} px")
