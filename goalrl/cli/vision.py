@@ -1,4 +1,9 @@
-"""`goalrl vision train` and `goalrl vision eval`: fit and evaluate the stability classifier."""
+"""`goalrl vision train` and `goalrl vision eval`: fit and evaluate the stability classifier.
+
+Two views: ``goalrl vision train --data DATA --views front,side --side-data SIDE ...``, SIDE drawn
+with ``goalrl data view DATA --out SIDE --azimuth 90 --own-scale``; ``vision eval`` reads the side
+view the run was trained with unless given ``--side-data`` (the side view of its ``--data``).
+"""
 
 from __future__ import annotations
 
@@ -44,6 +49,9 @@ def _register_eval(sub: Any) -> None:
                    help="test groups (default: the run's test groups)")
     p.add_argument("--record", default=None,
                    help="log images, CAMs and P(stable) to FILE.rrd (default: no recording)")
+    p.add_argument("--side-data", default=None, metavar="DIR",
+                   help="a two-view run's side view of --data (default: the one it was trained "
+                        "with)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_eval)
@@ -60,7 +68,8 @@ def _train(args: argparse.Namespace) -> int:
     cfg.validate()
     if index_path(Path(cfg.data)).is_file():  # before --out is touched (or, --overwrite, deleted);
         check_split_memory(cfg.data, cfg.train_groups, cfg.test_groups,  # without a dataset,
-                           cfg.image_size, cfg.masks, cfg.train_per_group)  # --out is checked first
+                           cfg.image_size, cfg.masks, cfg.train_per_group,  # --out is checked first
+                           side_dir=cfg.side_data)  # a side view of other scenes: before --out too
     with run_folder(cfg.out, args, "vision train", VISION_OWNED) as how:
         if how == RESUME:
             if cfg.finished_in(cfg.out):
@@ -86,7 +95,7 @@ def _eval(args: argparse.Namespace) -> int:
     # RUN/eval.json is written into the run folder: not while a vision train writes it
     with folder_lock(args.run, busy, create=False) if Path(args.run).is_dir() else nullcontext():
         report = evaluate_run(args.run, args.data, args.groups, record=args.record,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress, side_data=args.side_data)
     _print_report(report)
     return 0
 

@@ -347,7 +347,8 @@ def prepare(args: RecipeArgs, natural: bool = False, groups: Sequence[str] | Non
 
 @dataclass(frozen=True)
 class Spec:
-    """One model a recipe trains: run name, groups (None = all), epochs, input kind, data cap."""
+    """One model a recipe trains: run name, groups (None = all), epochs, input kind, data cap and,
+    for a two-view model, the side view of the data (``draw_view`` of ``View.side()``)."""
 
     run_name: str
     train_groups: list[str] | None
@@ -355,6 +356,7 @@ class Spec:
     epochs: int
     masks: bool = False
     train_per_group: int | None = None
+    side_data: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -422,6 +424,8 @@ def fit_config(args: RecipeArgs, data: Path, recipe: str, spec: Spec) -> Any:
         threads=args.threads, eval_every=max(1, spec.epochs // 6),
         progress=args.progress and args.workers <= 1 and args.executor == "local",
         extra={"recipe": recipe, "scale": args.scale},
+        views=["front"] if spec.side_data is None else ["front", "side"],
+        side_data=None if spec.side_data is None else str(spec.side_data),
     )
 
 
@@ -464,13 +468,12 @@ def _same(run: Path, cfg: Any) -> bool:
 def model_fingerprint(run: Path, data: Path | str, groups: list[str] | None) -> dict[str, Any]:
     """``params_sha256`` of RUN's trained parameters and ``p_stable``, its P(stable) of every test
     scene of ``groups`` (None: all) of ``data``, by scene id: what a fingerprint compares."""
-    from goalrl.vision.data import load_split
-    from goalrl.vision.predict import load_model, predict_proba
+    from goalrl.vision.predict import load_model, predict_proba, run_split
 
     loaded = load_model(run)
     tensors = loaded.model.state_dict().values()
     params = hashlib.sha256(b"".join(t.detach().cpu().numpy().tobytes() for t in tensors))
-    split = load_split(data, "test", groups, loaded.image_size, loaded.masks, progress=False)
+    split = run_split(loaded, data, "test", groups, progress=False)  # two views: its side view
     probs = predict_proba(loaded.model, split.images)
     return {"params_sha256": params.hexdigest(),
             "p_stable": {str(i): float(p) for i, p in zip(split.ids, probs, strict=True)}}

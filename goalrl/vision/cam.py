@@ -98,7 +98,11 @@ def save_cam_figure(
 
 
 def to_hwc(image: Tensor) -> np.ndarray:
-    """uint8 ``[C, H, W]`` tensor -> uint8 ``[H, W, 3]`` (a 1-channel mask is repeated)."""
+    """uint8 ``[C, H, W]`` tensor -> uint8 ``[H, W, 3]`` (a 1-channel mask is repeated); a
+    two-view image (6 or 2 channels) -> its front and side images side by side, ``[H, 2W, 3]``."""
+    if image.shape[0] in (2, 6):
+        half = image.shape[0] // 2
+        return np.concatenate([to_hwc(image[:half]), to_hwc(image[half:])], axis=1)
     arr = image.numpy().transpose(1, 2, 0)
     return np.repeat(arr, 3, axis=2) if arr.shape[2] == 1 else arr
 
@@ -109,7 +113,8 @@ def record_predictions(
     """Log each test image, its unstable-class CAM and P(stable) to a rerun recording at ``path``.
 
     Entity paths: ``goalrl.core.recording.VISION_*`` (image, CAM overlay, P(stable), label text);
-    the timeline ``step`` is the test image index.
+    the timeline ``step`` is the test image index. A two-view model's image is its front and side
+    images side by side, its one CAM (over the rows and columns both share) over each.
     """
     import rerun as rr
 
@@ -120,7 +125,9 @@ def record_predictions(
         batch = split.images[start : start + batch_size]
         cams = class_activation_maps(model, batch.float() / 255.0).numpy()
         for j, cam in enumerate(cams):
-            _log_one(rec, start + j, to_hwc(batch[j]), cam, split, float(probs[start + j]))
+            image = to_hwc(batch[j])
+            tiled = np.tile(cam, (1, image.shape[1] // cam.shape[1]))  # one per view
+            _log_one(rec, start + j, image, tiled, split, float(probs[start + j]))
     rec.flush()
     rec.disconnect()
 

@@ -9,6 +9,10 @@ from typing import Any
 
 MAX_IMAGE_SIZE = 800  # px: goalrl.towers.render.MAX_IMAGE_SIZE, the largest image a dataset holds
 REUSE_IGNORES = ("progress", "device")  # how a run was shown and where it ran, not what it trained
+VIEWS = (["front"], ["front", "side"])  # the images a model may read, in channel order
+# fields that ``to_dict`` leaves out at these values: a front-only run keeps the config.json and
+# model.pt bytes it had before the side view existed (and an older finished run is reused)
+NEW_DEFAULTS: dict[str, Any] = {"views": ["front"], "side_data": None}
 
 
 @dataclass
@@ -56,6 +60,12 @@ class TrainConfig:
     """show progress bars"""
     extra: dict[str, Any] = field(default_factory=dict)
     """free-form provenance from the caller (e.g. the recipe and scale)"""
+    views: list[str] = field(default_factory=lambda: ["front"])
+    """images the model reads, stacked as channels: front (--data's), or front,side (and each
+    scene's image in --side-data: 6 input channels, or 2 with --masks)"""
+    side_data: str | None = None
+    """the side view of --data, read with --views front,side (goalrl data view DATA --out DIR
+    --azimuth 90 --own-scale: the same scenes at the same scale and elevation)"""
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
@@ -66,6 +76,17 @@ class TrainConfig:
             raise ValueError(f"unknown TrainConfig keys: {unknown}")
         return cls(**data)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain values (config.json, the checkpoint's), without the fields at their
+        ``NEW_DEFAULTS`` value."""
+        return {k: v for k, v in asdict(self).items()
+                if k not in NEW_DEFAULTS or v != NEW_DEFAULTS[k]}
+
+    @property
+    def channels(self) -> int:
+        """Input channels of the model: 3 (RGB) or 1 (mask) per view."""
+        return (1 if self.masks else 3) * len(self.views or ())
+
     def finished_in(self, run: str | Path) -> bool:
         """Whether ``run`` holds a finished run (model.pt, config.json) of this same config;
         ``REUSE_IGNORES`` are left out of the comparison."""
@@ -73,7 +94,7 @@ class TrainConfig:
         if not (run / "model.pt").is_file() or not (run / "config.json").is_file():
             return False
         old = json.loads((run / "config.json").read_text())
-        return _kept(old) == _kept(json.loads(json.dumps(asdict(self))))
+        return _kept(old) == _kept(json.loads(json.dumps(self.to_dict())))
 
 
     def validate(self) -> None:
@@ -92,6 +113,7 @@ class TrainConfig:
                              f"got {self.image_size}")
         if self.max_shift < 0:
             raise ValueError(f"max_shift must be >= 0, got {self.max_shift}")
+        self._validate_views()
         from goalrl.core.devices import check_device
         from goalrl.vision.registry import MODELS
 
@@ -100,5 +122,19 @@ class TrainConfig:
         MODELS.check(self.model)
 
 
+    def _validate_views(self) -> None:
+        if self.views not in VIEWS:
+            shown = "all" if self.views is None else ",".join(self.views)
+            raise ValueError(f"views must be front or front,side, got {shown}")
+        if "side" in self.views and self.side_data is None:
+            raise ValueError(f"--views front,side needs --side-data DIR, the side view of --data "
+                             f"(goalrl data view {self.data} --out DIR --azimuth 90 --own-scale)")
+        if "side" not in self.views and self.side_data is not None:
+            raise ValueError("--side-data is read only with --views front,side (got --views front)")
+
+
 def _kept(config: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in config.items() if k not in REUSE_IGNORES}
+    """What reuse compares: ``REUSE_IGNORES`` and the ``NEW_DEFAULTS`` at their value left out
+    (a config written with them or without them is the same config)."""
+    return {k: v for k, v in config.items() if k not in REUSE_IGNORES
+            and (k not in NEW_DEFAULTS or v != NEW_DEFAULTS[k])}

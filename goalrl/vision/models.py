@@ -1,7 +1,8 @@
 """CNN stability classifiers with a global-average-pooling head, so class activation maps are free.
 
 Every model maps an image batch ``x`` of shape ``[B, C, H, W]`` (float in [0, 1]; ``C`` = 3 for RGB,
-1 for foreground masks) to logits ``[B, 2]``. Class index 1 is *stable*, 0 is *unstable*
+1 for foreground masks; twice that for a two-view model, the front and side images stacked as
+channels, ``goalrl.vision.data``) to logits ``[B, 2]``. Class index 1 is *stable*, 0 is *unstable*
 (``STABLE``/``UNSTABLE``), matching the dataset's ``label`` (1 = stable).
 
 A model is ``features`` (convolutions, ``[B, K, h, w]``) -> spatial mean -> ``classifier``
@@ -132,12 +133,22 @@ class ResNetNet(GAPClassifier):
         self.classifier = nn.Linear(cin, NUM_CLASSES)
 
 
-def make_model(name: str, in_channels: int = 3) -> GAPClassifier:
-    """Build model ``name`` ("vgg" | "resnet") for ``in_channels`` input channels (3 RGB, 1 mask)."""
+def make_model(name: str, in_channels: int = 3, views: int = 1) -> GAPClassifier:
+    """Build model ``name`` ("vgg" | "resnet") for ``in_channels`` input channels per view (3 RGB,
+    1 mask) and ``views`` views stacked as channels (1 the front, 2 the front and side)."""
     factory = MODELS.get(name)
     if in_channels not in (1, 3):
         raise ValueError(f"in_channels must be 1 (mask) or 3 (RGB), got {in_channels}")
-    return factory(in_channels=in_channels)
+    if views not in (1, 2):
+        raise ValueError(f"views must be 1 (front) or 2 (front and side), got {views}")
+    model: GAPClassifier = factory(in_channels=in_channels * views)
+    return model
+
+
+def input_channels(model: GAPClassifier) -> int | None:
+    """The channels the model's first convolution reads (None: it has none)."""
+    first = next((m for m in model.modules() if isinstance(m, nn.Conv2d)), None)
+    return None if first is None else int(first.in_channels)
 
 
 def count_parameters(model: nn.Module) -> int:

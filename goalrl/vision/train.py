@@ -8,6 +8,14 @@ one after the last epoch: the test split never selects a checkpoint.
 Augmentation keeps the physics intact: a horizontal flip (gravity is symmetric about the vertical
 axis), a shift of a few pixels (a camera move) and, for RGB only, small brightness/contrast changes.
 No vertical flips or rotations: they would change which way is down.
+
+A two-view model (``views`` front,side, ``side_data``) reads each scene's front and side images
+stacked as channels (6, or 2 for masks): the side view is drawn at the front camera's scale and
+elevation (``goalrl data view --azimuth 90 --own-scale``), so an image row is the same height in
+both and the first convolution already compares a block's extent across (front) and in depth
+(side) at each height. Augmentation moves both images together: one shift (the rows stay
+aligned) and one flip, which mirrors the front image in x and the side image in y (each a view of
+a mirrored tower, as stable as the tower), one brightness/contrast change for both.
 """
 
 from __future__ import annotations
@@ -15,7 +23,6 @@ from __future__ import annotations
 import io
 import json
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -124,11 +131,12 @@ def fit(cfg: TrainConfig) -> dict[str, Any]:
     gen = torch.Generator().manual_seed(cfg.seed)
     train = load_split(
         cfg.data, "train", cfg.train_groups, cfg.image_size, cfg.masks, cfg.progress,
-        per_group=cfg.train_per_group,
+        per_group=cfg.train_per_group, side_dir=cfg.side_data,
     )
-    test = load_split(cfg.data, "test", cfg.test_groups, cfg.image_size, cfg.masks, cfg.progress)
+    test = load_split(cfg.data, "test", cfg.test_groups, cfg.image_size, cfg.masks, cfg.progress,
+                      side_dir=cfg.side_data)
     device = resolve_device(cfg.device)
-    model = make_model(cfg.model, in_channels=1 if cfg.masks else 3).to(device)
+    model = make_model(cfg.model, in_channels=1 if cfg.masks else 3, views=len(cfg.views)).to(device)
     steps_per_epoch = -(-len(train) // cfg.batch_size)
     opt, sched = make_optimizer(model, cfg, cfg.epochs * steps_per_epoch)
     history: list[dict[str, float]] = []
@@ -154,7 +162,7 @@ def save_run(
     ckpt = {
         "state_dict": model.state_dict(),
         **plain({  # tensors and plain values only: model.pt is read back with weights_only=True
-            "config": asdict(cfg),
+            "config": cfg.to_dict(),  # a front-only run's as before the side view
             "seed": cfg.seed,
             "goalrl_version": __version__,
             "n_parameters": count_parameters(model),
@@ -166,7 +174,7 @@ def save_run(
     buf = io.BytesIO()
     torch.save(ckpt, buf)
     atomic_write_bytes(run / CHECKPOINT_NAME, buf.getvalue())
-    atomic_write_text(run / "config.json", json.dumps(asdict(cfg), indent=2, sort_keys=True))
+    atomic_write_text(run / "config.json", json.dumps(cfg.to_dict(), indent=2, sort_keys=True))
     atomic_write_text(run / "history.json", json.dumps(history, indent=2))
     atomic_write_text(run / PROVENANCE_NAME, json.dumps(provenance(cells=False), indent=2, sort_keys=True))
     plot_learning_curve(
