@@ -82,11 +82,6 @@ class TrainConfig:
         return {k: v for k, v in asdict(self).items()
                 if k not in NEW_DEFAULTS or v != NEW_DEFAULTS[k]}
 
-    @property
-    def channels(self) -> int:
-        """Input channels of the model: 3 (RGB) or 1 (mask) per view."""
-        return (1 if self.masks else 3) * len(self.views or ())
-
     def finished_in(self, run: str | Path) -> bool:
         """Whether ``run`` holds a finished run (model.pt, config.json) of this same config;
         ``REUSE_IGNORES`` are left out of the comparison."""
