@@ -31,8 +31,8 @@ from goalrl.backends import make_backend
 from goalrl.core.io import atomic_write_text
 from goalrl.core.provenance import provenance
 from goalrl.scene import Scene
-from goalrl.towers.sampling import BLOCK_SIZE, GENERATORS, SCENE_GROUPS, sample_tower, scene_rng
 from goalrl.towers.jobs import CAMERAS, DEFAULT_CAMERA
+from goalrl.towers.sampling import BLOCK_SIZE, GENERATORS, SCENE_GROUPS, sample_tower, scene_rng
 
 OUT = Path(__file__).parent / "results" / "towers.json"
 IMG = Path(__file__).parent.parent / "docs" / "img"

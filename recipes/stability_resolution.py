@@ -111,10 +111,15 @@ def _levers(text: str) -> list[Lever]:
 
 
 def _draw(setup: Setup, lever: Lever) -> Path:
-    """The dataset itself at the scale's render size; else its redraw at the generator's camera."""
+    """The dataset itself at the scale's render size; else its redraw through the dataset's own
+    camera (the fixed camera's field of view, or each row's own scale: the group camera)."""
     if lever.render == 1:
         return setup.data
-    return draw_view(setup.args, setup.data, View(), setup.scale.render_size * lever.render)
+    from goalrl.towers.layout import config_from, read_metadata
+
+    camera = config_from(read_metadata(setup.data)).camera
+    view = View() if camera == "fixed" else View(own_scale=True)
+    return draw_view(setup.args, setup.data, view, setup.scale.render_size * lever.render)
 
 
 def _cell(setup: Setup, data: Path, lever: Lever, group: str) -> FitCell:

@@ -9,6 +9,8 @@ reach the paper::
 
     python -m goalrl.experiments.generator_tables            # writes results/column/comparison.md
     python -m goalrl.experiments.generator_tables --check    # exit 1 if that file is out of date
+    python -m goalrl.experiments.generator_tables --cameras  # results/group-camera/comparison.md:
+                                                             # the fixed camera beside the group one
 
 Nothing is computed here but the merge: every number comes from a results JSON, whose provenance
 line is repeated under its table.
@@ -58,36 +60,64 @@ TABLES = (
     Table("stability_natural_rate", "natural, prior-corrected", paper_metric="natural"),
     Table("stability_cam", "pearson"),
 )
-INTRO = ("Per cell: the paper's number, ours on dropper towers (`{dropper}/`, the default generator) "
+GENERATOR_INTRO = ("Per cell: the paper's number, ours on dropper towers (`{dropper}/`, the default generator) "
          "and ours on column towers (`{column}/`), by the same recipe, camera, scale and seeds, both "
          "by the code of this checkout (`python -m goalrl.results --check` verifies each file); "
          "each table names its metric. '± x': std over training seeds (CAM: standard error "
          "over scenes). 'ceiling' (3D groups): the front-view ceiling of that generator's test split "
          "(100 % minus the towers that fall only in depth). 'Reach the paper' counts the cells at or "
          "above the paper's number (summary rows left out).")
+CAMERA_DIR = Path("results/group-camera")
+CAMERA_INTRO = ("Per cell: the paper's number, ours through the fixed camera (`{dropper}/`, one "
+                "scale for every group: datasets and tables made before the group camera) and "
+                "through the group camera (`{column}/`, one scale per group: the default, "
+                "`goalrl.towers.framing`), by the same recipe, towers (dropper, seed 0), scale and "
+                "seeds: only the camera differs. Both by the code of this checkout (`python -m "
+                "goalrl.results --check` verifies each file); each table names its metric. '± x': "
+                "std over training seeds (CAM: standard error over scenes). 'ceiling' (3D groups): "
+                "the front-view ceiling of the test split (the same towers under both cameras). "
+                "'Reach the paper' counts the cells at or above the paper's number (summary rows "
+                "left out).")
 
 
-def comparison(dropper: Path = DROPPER_DIR, column: Path = COLUMN_DIR) -> str:
+@dataclass(frozen=True)
+class Pair:
+    """Two results folders to put side by side: their column names, title, intro, command."""
+
+    names: tuple[str, str]
+    title: str
+    intro: str
+    command: str
+
+
+GENERATORS_PAIR = Pair(("dropper", "column"), "Stability tables on both tower generators",
+                       GENERATOR_INTRO, "python -m goalrl.experiments.generator_tables")
+CAMERAS_PAIR = Pair(("fixed camera", "group camera"), "Stability tables through both cameras",
+                    CAMERA_INTRO, "python -m goalrl.experiments.generator_tables --cameras")
+
+
+def comparison(dropper: Path = DROPPER_DIR, column: Path = COLUMN_DIR,
+               pair: Pair = GENERATORS_PAIR) -> str:
     """The markdown of every table in ``TABLES`` found in both folders (a missing one is named)."""
-    parts = ["# Stability tables on both tower generators", "",
-             INTRO.format(dropper=dropper, column=column), "",
-             "Regenerate: `python -m goalrl.experiments.generator_tables`.", ""]
+    parts = [f"# {pair.title}", "", pair.intro.format(dropper=dropper, column=column), "",
+             f"Regenerate: `{pair.command}`.", ""]
     for spec in TABLES:
         files = [Path(dropper) / f"{spec.name}.json", Path(column) / f"{spec.name}.json"]
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             parts += [f"## {spec.name}", "", f"Not run yet: {', '.join(missing)}.", ""]
             continue
-        parts += _section(spec, *(json.loads(f.read_text()) for f in files))
+        parts += _section(spec, *(json.loads(f.read_text()) for f in files), pair.names)
     return "\n".join(parts)
 
 
-def _section(spec: Table, drop: dict[str, Any], col: dict[str, Any]) -> list[str]:
+def _section(spec: Table, drop: dict[str, Any], col: dict[str, Any],
+             names: tuple[str, str] = GENERATORS_PAIR.names) -> list[str]:
     rows_d, rows_c = _rows(drop), _rows(col)
     labels = [label for label in rows_d if label in rows_c]
     ceilings = any(rows_d[lb]["ours"].get(CEILING) is not None for lb in labels)
-    header = ["", "paper", "dropper", "column"] + (["ceiling dropper", "ceiling column"]
-                                                  if ceilings else [])
+    header = ["", "paper", *names] + ([f"ceiling {names[0]}", f"ceiling {names[1]}"]
+                                      if ceilings else [])
     values = [r["ours"].get(spec.metric) for rows in (rows_d, rows_c) for r in rows.values()]
     wide = any(v is not None and abs(v) > 1 for v in values)  # percent (1 decimal) or fraction (3)
     body = []
@@ -100,12 +130,13 @@ def _section(spec: Table, drop: dict[str, Any], col: dict[str, Any]) -> list[str
         body.append(line)
     metric = spec.metric + (f"; the paper's: {spec.paper_metric}" if spec.paper_metric else "")
     return [f"## {drop['title']}", "", f"Metric: {metric}.", "", markdown_table(header, body), "",
-            _reach(spec, [rows_d[lb] for lb in labels], [rows_c[lb] for lb in labels]), "",
-            f"Dropper: {run_line(drop)} {provenance_line(drop)} Data: `{_data(drop)}`.", "",
-            f"Column: {run_line(col)} {provenance_line(col)} Data: `{_data(col)}`.", ""]
+            _reach(spec, [rows_d[lb] for lb in labels], [rows_c[lb] for lb in labels], names), "",
+            f"{names[0].capitalize()}: {run_line(drop)} {provenance_line(drop)} Data: `{_data(drop)}`.", "",
+            f"{names[1].capitalize()}: {run_line(col)} {provenance_line(col)} Data: `{_data(col)}`.", ""]
 
 
-def _reach(spec: Table, drop: Sequence[dict[str, Any]], col: Sequence[dict[str, Any]]) -> str:
+def _reach(spec: Table, drop: Sequence[dict[str, Any]], col: Sequence[dict[str, Any]],
+           names: tuple[str, str] = GENERATORS_PAIR.names) -> str:
     """``Reach the paper: dropper k / n cells, column m / n.`` over the rows the paper reports
     (summary rows such as "mean of groups" left out)."""
     def count(rows: Sequence[dict[str, Any]]) -> tuple[int, int]:
@@ -117,7 +148,7 @@ def _reach(spec: Table, drop: Sequence[dict[str, Any]], col: Sequence[dict[str, 
     (kd, n), (kc, _) = count(drop), count(col)
     if n == 0:
         return "The paper has no number in this table."
-    return f"Reach the paper: dropper {kd} / {n} cells, column {kc} / {n}."
+    return f"Reach the paper: {names[0]} {kd} / {n} cells, {names[1]} {kc} / {n}."
 
 
 def _rows(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -133,14 +164,21 @@ def _data(data: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Write (or, with ``--check``, verify) ``<column>/comparison.md``; run from the repo root."""
+    """Write (or, with ``--check``, verify) ``<column>/comparison.md`` (``--cameras``:
+    ``results/group-camera/comparison.md``, the two cameras); run from the repo root."""
     p = argparse.ArgumentParser(prog="python -m goalrl.experiments.generator_tables",
                                 description=__doc__.splitlines()[0])
     p.add_argument("--dropper", type=Path, default=DROPPER_DIR, help="results of the dropper data")
-    p.add_argument("--column", type=Path, default=COLUMN_DIR, help="results of the column data")
+    p.add_argument("--column", type=Path, default=None,
+                   help=f"results of the column data (default {COLUMN_DIR}; with --cameras, "
+                        f"of the group camera, default {CAMERA_DIR})")
+    p.add_argument("--cameras", action="store_true",
+                   help="compare the fixed camera's tables (--dropper) with the group camera's")
     p.add_argument("--check", action="store_true", help="exit 1 if the file is not current")
     args = p.parse_args(argv)
-    out, text = args.column / OUT_NAME, comparison(args.dropper, args.column)
+    pair = CAMERAS_PAIR if args.cameras else GENERATORS_PAIR
+    second = args.column or (CAMERA_DIR if args.cameras else COLUMN_DIR)
+    out, text = second / OUT_NAME, comparison(args.dropper, second, pair)
     if args.check:
         current = out.is_file() and out.read_text() == text
         print(f"{out}: {'current' if current else 'out of date (rerun without --check)'}")

@@ -60,8 +60,8 @@ from goalrl.experiments.natural_rate import (
 )
 from goalrl.experiments.parser import recipe_parser
 from goalrl.experiments.recipe_args import RecipeArgs
-from goalrl.towers.sampling import DEFAULT_GENERATOR, GENERATORS, SCENE_GROUPS
 from goalrl.towers.jobs import CAMERAS, DEFAULT_CAMERA
+from goalrl.towers.sampling import DEFAULT_GENERATOR, GENERATORS, SCENE_GROUPS
 
 
 @dataclass(frozen=True)

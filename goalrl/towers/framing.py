@@ -69,7 +69,7 @@ def group_distance(group: str, generator: str = towers.DEFAULT_GENERATOR) -> flo
     return calibrate(group, generator) if known is None else known
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def calibrate(group: str, generator: str = towers.DEFAULT_GENERATOR) -> float:
     """The distance (m) at which the widest mask of the ``CALIBRATION_TOWERS`` calibration towers
     of ``group`` and ``generator`` reaches ``FILL`` of the way from the image centre to its border.
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     generators = (sys.argv[1:] if argv is None else argv) or ["dropper", "column"]
     groups = towers.SCENE_GROUPS
     with ProcessPoolExecutor() as pool:
-        table = {gen: dict(zip(groups, pool.map(calibrate, groups, [gen] * len(groups))))
+        table = {gen: dict(zip(groups, pool.map(calibrate, groups, [gen] * len(groups)), strict=True))
                  for gen in generators}
     print(json.dumps(table, indent=2))
     return 0
