@@ -107,7 +107,8 @@ def comparison(dropper: Path = DROPPER_DIR, column: Path = COLUMN_DIR,
         if missing:
             parts += [f"## {spec.name}", "", f"Not run yet: {', '.join(missing)}.", ""]
             continue
-        parts += _section(spec, *(json.loads(f.read_text()) for f in files), pair.names)
+        first, second = (json.loads(f.read_text()) for f in files)
+        parts += _section(spec, first, second, pair.names)
     return "\n".join(parts)
 
 
