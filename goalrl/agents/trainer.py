@@ -37,6 +37,7 @@ from goalrl.agents.config import TrainConfig
 from goalrl.agents.epochs import TestMetrics, best_epoch, run_test_epoch
 from goalrl.agents.gdqn import GDQNLoss, make_target_updater
 from goalrl.agents.her import make_her_buffer
+from goalrl.agents.lean import LeanSteps
 from goalrl.agents.networks import make_qvalue_actor
 from goalrl.agents.policy import CHECKPOINTS, save_checkpoint, write_payload
 from goalrl.agents.registry import AGENTS
@@ -81,9 +82,14 @@ def epsilon_at(cfg: TrainConfig, frames: int) -> float:
 
 
 class Learner:
-    """Loss, optimizer and target updater of one Q actor; ``update(batch) -> loss``."""
+    """Loss, optimizer and target updater of one Q actor; ``update(batch) -> loss``, and
+    ``learn(buffer, batch_size, k) -> losses``: k updates on one replay draw.
 
-    def __init__(self, actor: QValueActor, cfg: TrainConfig) -> None:
+    ``lean`` (default): ``learn`` runs ``goalrl.agents.lean.LeanSteps``, ``update``'s arithmetic
+    op for op on plain tensors (bit-identical weights, optimizer state and losses), wherever the
+    buffer, network and optimizer are the plain ones; ``lean=False``: always ``update``."""
+
+    def __init__(self, actor: QValueActor, cfg: TrainConfig, *, lean: bool = True) -> None:
         self.loss = GDQNLoss(
             actor, gamma=cfg.gamma, double_dqn=cfg.double_dqn, loss_function=cfg.loss_function
         )
@@ -93,6 +99,16 @@ class Learner:
             self.loss, mode=cfg.target_update, period=cfg.target_period, tau=cfg.tau  # type: ignore[arg-type]
         )
         self.steps = 0
+        self.lean = lean
+
+    def learn(self, buffer: TensorDictReplayBuffer, batch_size: int, k: int) -> list[float]:
+        """k updates of ``batch_size`` transitions: one draw of ``batch_size * k`` from
+        ``buffer``, split in k minibatches; the k losses."""
+        steps = LeanSteps.of(self, buffer) if self.lean else None
+        if steps is not None:
+            return steps.run(batch_size, k)
+        big = buffer.sample(batch_size * k)
+        return [self.update(mb) for mb in big.split(batch_size)]
 
     def update(self, batch: Any) -> float:
         loss = self.loss(batch)["loss"]
@@ -292,8 +308,7 @@ def _run_epochs(
         bar.update(cfg.frames_per_batch)
         egreedy.eps.data.fill_(epsilon_at(cfg, frames))
         if frames >= int(cfg.learning_starts or 0) and len(buffer) >= cfg.batch_size:
-            big = buffer.sample(cfg.batch_size * int(cfg.updates_per_batch or 1))  # k minibatches
-            losses += [learner.update(mb) for mb in big.split(cfg.batch_size)]
+            losses += learner.learn(buffer, cfg.batch_size, int(cfg.updates_per_batch or 1))
         tested = len(history)
         while frames >= (len(history) + 1) * int(cfg.epoch_steps or 1) and len(history) < cfg.epochs:
             metrics, _ = run_test_epoch(test_env, actor, int(cfg.test_steps or 1))
