@@ -2,9 +2,11 @@
 
 Runs the trainer at the tables' settings (target stacking, MLP 2 x 64, 64 envs, 16 batches of 128
 every 256 env steps, one thread) under cProfile and splits the wall time of ``train`` into the
-parts that a speed-up would have to shrink: the learner (loss forward, backward, gradient clip,
-Adam, target sync), replay (sample, extend), the collector (env step, policy) and the rest (test
-epochs, checkpoints, the learning-curve figure, imports). Parts are cumulative times of named
+parts that a speed-up would have to shrink: the learner (``goalrl.agents.lean``: replay draw, loss
+forward, backward, gradient clip + Adam, target sync), replay extend, the collector (env step,
+policy) and the rest (test epochs, checkpoints, the learning-curve figure, imports). A learner
+call is k updates (``ms/call`` of its parts is per update); ``bench/learner.py`` times an update
+without cProfile. Parts are cumulative times of named
 functions, so a part's children are inside it; cProfile's own overhead inflates the many small
 calls, so read the shares, not the absolute times. Prints a table; writes
 bench/results/profile_train.json.
@@ -33,13 +35,12 @@ OUT = Path("bench/results/profile_train.json")
 # part -> (file suffix, function name), with the depth its label is printed at
 PARTS: tuple[tuple[str, str, str, int], ...] = (
     ("train (total)", "goalrl/agents/trainer.py", "train", 0),
-    ("learner updates", "goalrl/agents/trainer.py", "update", 1),
-    ("loss forward (GDQNLoss)", "goalrl/agents/gdqn.py", "forward", 2),
-    ("backward", "torch/_tensor.py", "backward", 2),
-    ("gradient clip", "torch/nn/utils/clip_grad.py", "clip_grad_norm_", 2),
-    ("Adam step", "torch/optim/adam.py", "step", 2),
-    ("target sync", "torchrl/objectives/utils.py", "step", 2),
-    ("replay sample", "replay_buffers/replay_buffers/tensordict.py", "sample", 1),
+    ("learner (Learner.learn: k updates a call)", "goalrl/agents/trainer.py", "learn", 1),
+    ("replay draw (LeanSteps._draw)", "goalrl/agents/lean.py", "_draw", 2),
+    ("loss forward (LeanSteps._loss)", "goalrl/agents/lean.py", "_loss", 2),
+    ("backward", "goalrl/agents/lean.py", "_backward", 2),
+    ("gradient clip + Adam (_FlatAdam.step)", "goalrl/agents/lean.py", "step", 2),
+    ("target sync", "goalrl/agents/lean.py", "_target_step", 2),
     ("replay extend", "replay_buffers/replay_buffers/tensordict.py", "extend", 1),
     ("collector", "torchrl/collectors/_single.py", "rollout", 1),
     ("env step (TargetStackingEnv._step)", "goalrl/envs/stacking.py", "_step", 2),

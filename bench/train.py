@@ -9,20 +9,24 @@ env step and batch size for both: the rate our tables use (16 batches of 128 eve
 call (env and network setup, 2 test epochs, checkpoints and the learning-curve figure included),
 SB3's is ``gym.make`` + ``DQN(...)`` + ``learn``; 200K steps (the tables train 1M) so setup is a
 small share of either. ``--envs`` adds rows of ours with more envs at the same update rate per
-env step (the tables use 64). Prints a table with our speed-up per pair; writes bench/results/train.json.
+env step (the tables use 64). ``--old-learner`` adds rows of ours on the learner before issue 37
+(``Learner.update`` per minibatch instead of ``goalrl.agents.lean``; the same weights). Prints a
+table with our speed-up per pair; writes bench/results/train.json.
 
-    python bench/train.py --steps 200000 [--envs 64,256,1024]
+    python bench/train.py --steps 200000 [--envs 64,256,1024] [--old-learner]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
@@ -39,18 +43,23 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def bench_gdqn(steps: int, blocks: int, *, updates: int, batch: int, envs: int = 64) -> dict[str, float | str]:
+def bench_gdqn(steps: int, blocks: int, *, updates: int, batch: int, envs: int = 64,
+               old_learner: bool = False) -> dict[str, float | str]:
     """Our trainer: 2 epochs, a tiny test epoch, so the time is training. ``envs`` envs, 4 steps
-    each per collector batch, ``updates`` learner steps per 256 env steps (the same rate)."""
+    each per collector batch, ``updates`` learner steps per 256 env steps (the same rate).
+    ``old_learner``: ``Learner.update`` per minibatch (the lean steps never offered)."""
     cfg = TrainConfig(env="stacking", blocks=blocks, steps=steps, epochs=2, test_steps=64,
                       buffer_size=200_000, updates_per_batch=updates * envs // 64, batch_size=batch,
                       n_envs=envs, frames_per_batch=4 * envs, logger="none")
-    with tempfile.TemporaryDirectory() as tmp:
+    old = mock.patch("goalrl.agents.trainer.LeanSteps.of", return_value=None)
+    with tempfile.TemporaryDirectory() as tmp, old if old_learner else contextlib.nullcontext():
         tic = time.perf_counter()
-        train(cfg, tmp, progress=False)
+        results = train(cfg, tmp, progress=False)
         wall = time.perf_counter() - tic
-    return {"name": f"goalrl GDQN ({envs} envs, {updates} x {batch} every 256 steps)", "steps": steps,
-            "wall_s": wall, "steps_per_s": steps / wall, "peak_rss_mb": peak_rss_mb()}
+    learner = ", old learner" if old_learner else ""
+    return {"name": f"goalrl GDQN ({envs} envs, {updates} x {batch} every 256 steps{learner})",
+            "steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "peak_rss_mb": peak_rss_mb(),
+            "learner": "old" if old_learner else "lean", "params_sha256": results["params_sha256"]}
 
 
 def bench_sb3(steps: int, blocks: int, *, train_freq: int, gradient_steps: int, batch: int) -> dict:
@@ -77,6 +86,8 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=200_000)
     p.add_argument("--blocks", type=int, default=2)
     p.add_argument("--envs", default="64", help="comma-separated env counts of ours (the tables: 64)")
+    p.add_argument("--old-learner", action="store_true",
+                   help="also rows of ours on the learner before issue 37 (Learner.update)")
     args = p.parse_args()
     envs = [int(n) for n in args.envs.split(",")]
     if any(n < 4 or n % 4 for n in envs):  # 16 updates per 256 steps: envs / 4 per batch of 4 x envs
@@ -85,16 +96,21 @@ def main() -> int:
     rows, pairs = [], []
     for updates, batch, sb3_freq, sb3_steps in RATES:  # (ours per 256 steps, SB3's train_freq)
         ours = [bench_gdqn(args.steps, args.blocks, updates=updates, batch=batch, envs=n) for n in envs]
+        old = [bench_gdqn(args.steps, args.blocks, updates=updates, batch=batch, envs=n, old_learner=True)
+               for n in envs] if args.old_learner else []
+        for o, b in zip(ours, old, strict=False):  # the lean learner changes no bit
+            assert o["params_sha256"] == b["params_sha256"], (o["name"], b["name"])
         sb3 = bench_sb3(args.steps, args.blocks, train_freq=sb3_freq, gradient_steps=sb3_steps, batch=batch)
-        rows += [*ours, sb3]
-        pairs += [{"updates_per_256_steps": updates, "batch": batch, "envs": n,
-                   "speedup": o["steps_per_s"] / sb3["steps_per_s"]} for n, o in zip(envs, ours, strict=True)]
-    print(f"{'trainer':<48} {'steps/s':>9} {'wall s':>8} {'peak MB':>8}")
+        rows += [*ours, *old, sb3]
+        pairs += [{"updates_per_256_steps": updates, "batch": batch, "envs": n, "learner": o["learner"],
+                   "speedup": o["steps_per_s"] / sb3["steps_per_s"]}
+                  for n, o in [*zip(envs, ours, strict=True), *zip(envs, old, strict=False)]]
+    print(f"{'trainer':<62} {'steps/s':>9} {'wall s':>8} {'peak MB':>8}")
     for r in rows:
-        print(f"{r['name']:<48} {r['steps_per_s']:>9.0f} {r['wall_s']:>8.1f} {r['peak_rss_mb']:>8.0f}")
+        print(f"{r['name']:<62} {r['steps_per_s']:>9.0f} {r['wall_s']:>8.1f} {r['peak_rss_mb']:>8.0f}")
     for pair in pairs:
         print(f"{pair['updates_per_256_steps']} x {pair['batch']} per 256 steps, {pair['envs']} envs: "
-              f"goalrl / SB3 = {pair['speedup']:.1f}x")
+              f"goalrl ({pair['learner']} learner) / SB3 = {pair['speedup']:.1f}x")
     payload = {"bench": "train", "blocks": args.blocks, "steps": args.steps, "threads": 1,
                "rows": rows, "pairs": pairs, "provenance": provenance(cells=False),
                "note": "peak RSS is of the whole process, cumulative over rows; the tables train at "
