@@ -48,7 +48,7 @@ def group_table(data: Path) -> dict[str, dict[str, Any]]:
         by_group[row["group"]].append(row)
     out = {}
     for group, group_rows in by_group.items():
-        stats = [mask_stats(load_image(image_path(data, r, mask=True), None, mask=True))
+        stats = [mask_stats(load_image(image_path(data, r, mask=True), None, mask=True)[0] > 127)
                  for r in group_rows]
         sides = [s for s, _ in stats]
         scales = sorted({r.get("pixels_per_metre") for r in group_rows}, key=str)
