@@ -52,7 +52,9 @@ results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check --results results/views-data
 	$(BIN)/python -m goalrl.results --check --results results/resolution-data
 	$(BIN)/python -m goalrl.results --check --results results/resolution-seed1
+	$(BIN)/python -m goalrl.results --check --results results/group-camera
 	$(BIN)/python -m goalrl.experiments.generator_tables --check
+	$(BIN)/python -m goalrl.experiments.generator_tables --cameras --check
 
 test: lint typecheck results-check pytest installed
 
