@@ -254,7 +254,8 @@ def test_bad_input_is_refused_with_its_message_and_writes_nothing(tmp_path, caps
 
 def test_folder_with_another_configuration_is_refused_untouched(tiny: Path, capsys) -> None:
     before = dataset_digest(tiny)
-    assert main(["data", "generate", "--out", str(tiny), *TINY_ARGS[:-1], "48"]) == 2
+    args = [a if a != "64" else "48" for a in TINY_ARGS]  # --image-size 48
+    assert main(["data", "generate", "--out", str(tiny), *args]) == 2
     err = capsys.readouterr().err
     assert err == (f"goalrl: error: {tiny} holds a dataset made with another configuration "
                    "(image_size: 64 != 48); choose another folder or delete it\n")

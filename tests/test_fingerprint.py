@@ -60,7 +60,9 @@ def test_changed_defaults_replay_older_files_with_the_setting_they_ran() -> None
         assert entry_args(entry(recipe, ["--scale", "default"], new)) == ["--scale", "default"]
         assert entry_args(entry(recipe, ["--split-by=shape"], old)) == ["--split-by=shape"]
     assert entry_args(entry("recipes/target_stacking.py", ["--scale", "default"], old)) == [
-        "--scale", "default"]
+        "--scale", "default", "--policy-episodes", "0"]  # its own change, not the split's
+    assert entry_args(entry("recipes/stability_cam.py", ["--scale", "paper"], old)) == [
+        "--scale", "paper", "--camera", "fixed"]
     for name in ("", "_arch", "_checkpoint"):  # the committed files: made with the grid split
         data = json.loads((REPO / "results" / f"target_stacking_unseen{name}.json").read_text())
         assert entry_args(data["fingerprint"])[-2:] == ["--split-by", "grid"]
@@ -86,7 +88,8 @@ def test_rl_files_before_the_policy_sr_replay_without_it(recipe: str, taken: str
     from goalrl.core.replay import entry_args
 
     entry = {"recipe": recipe, "args": args, "baseline": {"time_utc": taken}}
-    assert entry_args(entry) == [*args, *(["--policy-episodes", "0"] if added else [])]
+    got = [a for a in entry_args(entry) if a not in ("--split-by", "grid")]  # the unseen split's
+    assert got == [*args, *(["--policy-episodes", "0"] if added else [])]
 
 
 @pytest.fixture(scope="module")

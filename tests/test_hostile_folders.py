@@ -210,11 +210,11 @@ def test_data_view_resumes_after_a_crash(
 
     real, drawn = views._draw_chunk, []
 
-    def crash_after_two(dst: Path, view: Any, size: int, rows: list[dict[str, Any]]) -> Any:
+    def crash_after_two(dst: Path, scale: Any, rows: list[dict[str, Any]]) -> Any:
         if len(drawn) == 2:
             raise KeyboardInterrupt  # as a kill: the run stops between two scenes
         drawn.extend(row["id"] for row in rows)
-        return real(dst, view, size, rows)
+        return real(dst, scale, rows)
 
     monkeypatch.setattr(views, "CHUNK", 1)
     monkeypatch.setattr(views, "_draw_chunk", crash_after_two)

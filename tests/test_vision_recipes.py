@@ -21,6 +21,7 @@ from goalrl.experiments.stability import (
     scale_of,
     stability_parser,
 )
+from goalrl.towers.jobs import DEFAULT_CAMERA
 from goalrl.towers.layout import read_index
 from goalrl.towers.placement_groups import PLACEMENT_GROUPS
 from goalrl.towers.sampling import SCENE_GROUPS
@@ -40,7 +41,7 @@ def roots(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The smoke dataset where the recipes look for it, generated once for all recipes."""
     base = tmp_path_factory.mktemp("recipes")
     smoke = SCALES["smoke"]
-    data = dataset_folder(base / "data", "smoke", smoke.per_group, 0)
+    data = dataset_folder(base / "data", "smoke", smoke.per_group, 0, camera=DEFAULT_CAMERA)
     generate_dataset(data, smoke.per_group, smoke.render_size, seed=0, workers=1, progress=False)
     return {"data": base / "data", "runs": base / "runs", "out": base / "results"}
 
@@ -70,8 +71,8 @@ def check_ceiling(ours: dict, group: str, roots: dict[str, Path]) -> None:
     if "-3D-" not in group:
         assert ours["front-view ceiling"] is None
         return
-    cached = json.loads((roots["runs"] / "front_view" / "stability-smoke-dropper-n4-s0-test.json")
-                        .read_text())["groups"][group]
+    name = "stability-smoke-dropper-n4-s0-group-test.json"  # the group camera's dataset
+    cached = json.loads((roots["runs"] / "front_view" / name).read_text())["groups"][group]
     assert 0 <= cached["depth_only"] <= cached["unstable"] <= cached["n"] == 2
     assert ours["front-view ceiling"] == pytest.approx(100 * (1 - cached["depth_only"] / 2))
 
