@@ -12,12 +12,20 @@ from the 2-worker wall rate and from CPU per scene / cores. Writes bench/results
 ``--per-group`` at 224 px with one worker, alternating old and new ``--rounds`` times (the machine
 is shared: alternation spreads its noise over both): ``settle=False`` (a tower kept unstable is
 simulated again for the full 2 s from t = 0) and ``settle=True`` (one run that goes on past tau and
-stops once every block is at rest). ``--settle-agreement N`` compares, on the first N unstable
+stops once every block is at rest). ``--compare-precheck`` does the same for the analytic
+pre-check (``precheck=False``: every sampled tower simulated; ``precheck=True``: for a scene
+designated unstable, towers that statics show standing, ``goalrl.backends.grid.clearly_stable``,
+are skipped) and checks that both give the same bytes; writes bench/results/generate_precheck.json.
+``--audit-precheck DATA`` replays every draw of a finished balanced dataset's unstable scenes and
+counts kept towers the pre-check would have skipped (none: the dataset is unchanged by it).
+``--settle-agreement N`` compares, on the first N unstable
 towers of every group, the settle run with the full run at 2 s and at a long horizon (where towers
 do come to rest): labels, final poses, simulated seconds. Writes bench/results/generate_settle.json.
 
     .venv/bin/python bench/generate.py [--per-group 3] [--per-group-800 2] [--no-ray]
     .venv/bin/python bench/generate.py --compare-settle --groups 4B-2D-Uni,14B-3D-Uni --per-group 40
+    .venv/bin/python bench/generate.py --compare-precheck --per-group 20
+    .venv/bin/python bench/generate.py --audit-precheck data/stability-paper-dropper-n1000-s0-group
     .venv/bin/python bench/generate.py --settle-agreement 8
 """
 
@@ -53,11 +61,11 @@ def _cpu_seconds() -> float:
 
 def run_case(
     size: int, per_group: int, workers: int, executor: str, seed: int,
-    groups: tuple[str, ...] = SCENE_GROUPS, settle: bool = True,
+    groups: tuple[str, ...] = SCENE_GROUPS, settle: bool = True, precheck: bool = True,
 ) -> dict[str, Any]:
     """Generate one dataset in a temporary folder; return its measurements."""
     config = GenerateConfig(groups=groups, per_group=per_group, image_size=size, seed=seed,
-                            settle=settle)
+                            settle=settle, precheck=precheck)
     tmp = Path(tempfile.mkdtemp(prefix="goalrl-bench-"))
     try:
         cpu0, t0 = _cpu_seconds(), time.perf_counter()
@@ -67,10 +75,13 @@ def run_case(
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     n = report.built
+    skipped = report.timings.pop("prechecked_towers", 0.0)
     return {
-        "image_size": size, "executor": executor, "workers": workers, "settle": settle, "scenes": n,
+        "image_size": size, "executor": executor, "workers": workers, "settle": settle,
+        "precheck": precheck, "scenes": n,
         "wall_s": round(wall, 2), "scenes_per_s": round(n / wall, 3),
         "stage_s_per_scene": {k: round(v / n, 4) for k, v in sorted(report.timings.items())},
+        "towers_prechecked_per_scene": round(skipped / n, 3),
         "cpu_s_per_scene": None if executor == "ray" else round(cpu / n, 4),
         "towers_sampled_per_scene": round(
             sum(g["towers_sampled"] for g in report.summary["groups"].values()) / n, 3
@@ -91,29 +102,80 @@ def projection(cases: list[dict[str, Any]], cores: int) -> dict[str, Any]:
     return out
 
 
-def compare_settle(groups: tuple[str, ...], per_group: int, seed: int, rounds: int) -> dict[str, Any]:
-    """Old (settle=False) and new (settle=True) after frames, alternated ``rounds`` times."""
+def compare_rule(
+    rule: str, groups: tuple[str, ...], per_group: int, seed: int, rounds: int,
+) -> dict[str, Any]:
+    """The config switch ``rule`` ("settle" or "precheck") off (old) and on (new), alternated
+    ``rounds`` times on the same scenes at 224 px with one worker; also whether the bytes agree."""
     cases = []
     for _ in range(rounds):
-        for settle in (False, True):
-            cases.append(run_case(224, per_group, 1, "local", seed, groups, settle))
+        for on in (False, True):
+            cases.append(run_case(224, per_group, 1, "local", seed, groups, **{rule: on}))
             c = cases[-1]
-            print(f"settle={settle!s:5s}: {c['scenes_per_s']:.3f} scenes/s, simulate "
+            print(f"{rule}={on!s:5s}: {c['scenes_per_s']:.3f} scenes/s, simulate "
                   f"{c['stage_s_per_scene']['simulate']:.3f} s/scene, cpu {c['cpu_s_per_scene']} "
-                  "s/scene", flush=True)
-    rate = {k: sum(c["scenes_per_s"] for c in cases if c["settle"] == k) / rounds for k in (False, True)}
-    sim = {k: sum(c["stage_s_per_scene"]["simulate"] for c in cases if c["settle"] == k) / rounds
-           for k in (False, True)}
-    cpu = {k: sum(c["cpu_s_per_scene"] for c in cases if c["settle"] == k) / rounds for k in (False, True)}
+                  f"s/scene, towers prechecked {c['towers_prechecked_per_scene']}/scene", flush=True)
+
+    def mean(key: str, on: bool, stage: str | None = None) -> float:
+        picked = [c for c in cases if c[rule] == on]
+        return sum(c[key][stage] if stage else c[key] for c in picked) / len(picked)
+
+    cpu = {on: mean("cpu_s_per_scene", on) for on in (False, True)}
+    rate = {on: mean("scenes_per_s", on) for on in (False, True)}
+    sim = {on: mean("stage_s_per_scene", on, "simulate") for on in (False, True)}
     return {
-        "groups": list(groups), "per_group": per_group, "rounds": rounds, "cases": cases,
+        "rule": rule, "groups": list(groups), "per_group": per_group, "rounds": rounds,
+        "cases": cases,
         "cpu_s_per_scene": {"old": round(cpu[False], 4), "new": round(cpu[True], 4)},
         "speedup_cpu": round(cpu[False] / cpu[True], 3),
         "scenes_per_s": {"old": round(rate[False], 3), "new": round(rate[True], 3)},
         "speedup_wall": round(rate[True] / rate[False], 3),
         "simulate_s_per_scene": {"old": round(sim[False], 4), "new": round(sim[True], 4)},
         "speedup_simulate": round(sim[False] / sim[True], 3),
+        "same_bytes": len({c["digest"] for c in cases}) == 1,
     }
+
+
+def audit_precheck(data: Path) -> dict[str, Any]:
+    """Replay the tower draws of every scene designated unstable in the dataset ``data``: each
+    rejected draw was a tower pybullet found standing, the kept one fell. The pre-check is sound on
+    ``data`` iff it never calls the kept tower clearly stable; also: how many draws it would skip,
+    and the unstable tree closest to the clear margin (relative support margin)."""
+    from goalrl.backends._monitor import scene_scale
+    from goalrl.backends.grid import CLEAR_MARGIN, clearly_stable, support_margin
+    from goalrl.towers.layout import config_from, read_metadata
+    from goalrl.towers.sampling import sample_tower, scene_rng
+
+    config = config_from(read_metadata(data))
+    rows = [json.loads(f.read_text()) for f in sorted((data / "records").glob("*.json"))]
+    out: dict[str, Any] = {"data": str(data), "clear_margin": CLEAR_MARGIN, "groups": {}}
+    for row in (r for r in rows if r["index"] % 2):
+        g = out["groups"].setdefault(row["group"], {"scenes": 0, "draws": 0, "skipped": 0,
+                                                    "kept_called_stable": 0,
+                                                    "kept_tree_margin_max": None})
+        rng = scene_rng(config.seed, row["group"], row["index"])
+        for attempt in range(1, row["attempts"] + 1):
+            scene = sample_tower(row["group"], rng, config.generator)
+            if attempt < row["attempts"]:
+                g["skipped"] += int(clearly_stable(scene))
+                continue
+            g["kept_called_stable"] += int(clearly_stable(scene))
+            m = support_margin(scene)
+            if m is not None:
+                rel = m / scene_scale(scene)
+                g["kept_tree_margin_max"] = max(rel, g["kept_tree_margin_max"] or -np.inf)
+        g["scenes"] += 1
+        g["draws"] += row["attempts"]
+    groups = out["groups"].values()
+    out["sound"] = all(g["kept_called_stable"] == 0 for g in groups)
+    out["draws_skipped"] = sum(g["skipped"] for g in groups)
+    out["draws"] = sum(g["draws"] for g in groups)
+    out["kept_tree_margin_max"] = max(g["kept_tree_margin_max"] or -np.inf for g in groups)
+    print(f"pre-check on {data}: sound={out['sound']}, {out['draws_skipped']} of {out['draws']} "
+          f"draws of unstable slots skipped; the kept unstable tree closest to standing: "
+          f"{out['kept_tree_margin_max']:.4f} smallest block dimensions inside (clear margin "
+          f"{CLEAR_MARGIN})", flush=True)
+    return out
 
 
 def settle_agreement(per_group: int, seed: int, horizons: tuple[float, ...]) -> dict[str, Any]:
@@ -165,8 +227,15 @@ def main() -> None:
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray cases")
     parser.add_argument("--compare-settle", action="store_true",
                         help="time settle=False against settle=True (see the docstring)")
-    parser.add_argument("--groups", default=",".join(SCENE_GROUPS), help="with --compare-settle")
-    parser.add_argument("--rounds", type=int, default=2, help="with --compare-settle")
+    parser.add_argument("--compare-precheck", action="store_true",
+                        help="time precheck=False against precheck=True (see the docstring)")
+    parser.add_argument("--audit-precheck", metavar="DATA", default=None,
+                        help="replay the draws of a balanced dataset: would the pre-check skip a "
+                             "kept tower? (adds 'audit' to generate_precheck.json)")
+    parser.add_argument("--groups", default=",".join(SCENE_GROUPS),
+                        help="with --compare-settle / --compare-precheck")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="with --compare-settle / --compare-precheck")
     parser.add_argument("--settle-agreement", type=int, default=0, metavar="N",
                         help="settle vs full run on N unstable towers per group")
     parser.add_argument("--out", default=None, help="default: bench/results/generate[_settle].json")
@@ -176,11 +245,23 @@ def main() -> None:
         result: dict[str, Any] = {"benchmark": "generate_settle"}
         if args.compare_settle:
             groups = tuple(args.groups.split(","))
-            result["timing"] = compare_settle(groups, args.per_group, args.seed, args.rounds)
+            result["timing"] = compare_rule("settle", groups, args.per_group, args.seed, args.rounds)
         if args.settle_agreement:
             result["agreement"] = settle_agreement(args.settle_agreement, args.seed, (2.0, 6.0))
         result["load_average_at_end"] = os.getloadavg()
         _write(Path(args.out or "bench/results/generate_settle.json"), result)
+        return
+    if args.compare_precheck or args.audit_precheck:
+        out = Path(args.out or "bench/results/generate_precheck.json")
+        result = json.loads(out.read_text()) if out.is_file() else {}
+        result.update(benchmark="generate_precheck", provenance=provenance(cells=False))
+        if args.compare_precheck:
+            groups = tuple(args.groups.split(","))
+            result["timing"] = compare_rule("precheck", groups, args.per_group, args.seed, args.rounds)
+            result["load_average_at_end"] = os.getloadavg()
+        if args.audit_precheck:
+            result["audit"] = audit_precheck(Path(args.audit_precheck))
+        _write(out, result)
         return
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     executors = [("local", 1), ("local", 2)] + ([] if args.no_ray else [("ray", 2)])

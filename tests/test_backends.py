@@ -10,7 +10,7 @@ import pybullet as p
 import pytest
 
 from goalrl.backends import Backend, available_backends, make_backend
-from goalrl.backends.grid import analytic_stable, support_margin
+from goalrl.backends.grid import analytic_stable, clearly_stable, support_margin
 from goalrl.backends.pybullet3d import load_scene
 from goalrl.backends.pymunk2d import NOT_SINGLE_LAYER
 from goalrl.scene import Block, Scene
@@ -251,3 +251,28 @@ def test_support_margin_measures_the_knife_edge() -> None:
     assert support_margin(stepped(0.03)) == pytest.approx(-0.09)
     assert support_margin(bridge(-0.4)) is None
     assert support_margin(Scene()) is None
+
+
+
+@pytest.mark.parametrize("scene, clear", [
+    (column(4), True),
+    (overhang(-0.04), True),  # 0.12 m inside its edge: past the clear margin of 0.1
+    (overhang(-0.03), False),  # 0.09 m inside: close to the knife edge, simulate it
+    (overhang(0.13), False),  # falls: never called without simulating
+    (bridge(-0.4), False),  # two supports: not a tree
+    (Scene(), True),
+])
+def test_clearly_stable_only_far_from_a_knife_edge(scene: Scene, clear: bool) -> None:
+    assert clearly_stable(scene) is clear
+    if clear and len(scene):  # where statics decide, pybullet agrees
+        assert make_backend("pybullet").check_stability(scene).stable
+
+
+def test_clearly_stable_ignores_side_contacts_and_scales_with_the_blocks() -> None:
+    """A side contact can only add support; the margin is in smallest block dimensions."""
+    pair = (Block((0, 0, 1.0), (1.0, 1.0, 2.0)), Block((1.0, 0, 0.5), CUBE))
+    on_top = Block((0.0, 0, 2.5), SIZE)
+    assert clearly_stable(Scene((*pair, on_top)))
+    half = Scene(tuple(Block(tuple(c / 2 for c in b.center), tuple(d / 2 for d in b.size))
+                       for b in overhang(-0.04).blocks))
+    assert support_margin(half) == pytest.approx(0.06) and clearly_stable(half)

@@ -78,6 +78,18 @@ def test_golden_checksum(tiny: Path) -> None:
     assert dataset_digest(tiny) == GOLDEN
 
 
+def test_the_precheck_skips_simulations_and_keeps_every_byte(tiny: Path, tmp_path: Path) -> None:
+    """``precheck`` (the default) skips simulating towers that statics show standing when a slot
+    wants an unstable one; without it every tower is simulated, and the bytes are the same."""
+    on = generate(tmp_path / "on", TINY, workers=1, progress=False)
+    off = generate(tmp_path / "off", dataclasses.replace(TINY, precheck=False), workers=1,
+                   progress=False)
+    assert dataset_digest(tmp_path / "off") == dataset_digest(tmp_path / "on") == GOLDEN
+    assert on.timings["prechecked_towers"] >= 10 and "prechecked_towers" not in off.timings
+    assert on.timings["simulate"] < off.timings["simulate"]
+    assert "precheck" not in json.loads((tmp_path / "on" / "metadata.json").read_text())["config"]
+
+
 def test_golden_checksum_of_the_group_camera(tmp_path: Path) -> None:
     config = dataclasses.replace(TINY, camera="group")
     generate(tmp_path / "data", config, workers=1, progress=False)

@@ -52,6 +52,32 @@ def support_margin(scene: Scene) -> float | None:
     return float(support_margins(boxes, vertical).min())
 
 
+CLEAR_MARGIN = 0.1  # smallest block dimensions: how far inside every support edge a tree tower's
+# carried centres of mass must lie for ``clearly_stable`` (docs/dataset.md, "The analytic
+# pre-check": of the 51 986 trees among the 62 121 towers sampled for the paper-scale dataset, no
+# unstable one had its carried centres more than about 0.02 inside)
+
+
+def clearly_stable(scene: Scene, margin: float = CLEAR_MARGIN) -> bool:
+    """Whether statics leave no doubt that ``scene`` stands: every block rests on exactly one body
+    and every carried centre of mass lies at least ``margin`` smallest block dimensions inside its
+    support (side contacts can only add support). False means "simulate it", not "falls".
+
+    Used by dataset generation to skip simulating a tower that a slot designated unstable would
+    reject anyway (``goalrl.towers.jobs``). There is no such rule for falls: pybullet stands trees
+    whose carried centre lies up to 0.47 smallest block dimensions outside their support (blocks
+    that jam or tip too slowly to pass tau in 2 s), so a fall is never called without simulating.
+    """
+    if not len(scene):
+        return True
+    boxes = boxes_of(scene)
+    scale = scene_scale(scene)
+    vertical = [c for c in find_contacts(boxes, CONTACT_TOL * scale) if c.axis == 2]
+    if sorted(c.b for c in vertical) != list(range(len(scene))):
+        return False
+    return bool(support_margins(boxes, vertical).min() >= margin * scale)
+
+
 def contact_kind(scene: Scene) -> str:
     """How a scene's blocks touch: "side contact" (some block touches another side by side, where
     the equilibrium LP may hold it by friction pre-loaded sideways), "multi support" (some block

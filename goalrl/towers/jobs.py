@@ -27,6 +27,11 @@ LEGACY_GENERATOR = "column"  # the generator of datasets whose config has no "ge
 # ``to_dict`` leaves out a key at its legacy value, so such datasets keep their metadata.json bytes
 # (and resume); ``layout.config_from`` puts the legacy value back when reading.
 LEGACY = {"generator": LEGACY_GENERATOR, "camera": "fit", "settle": False}
+SPEED_ONLY = ("precheck",)  # config keys that change the speed, never the bytes: not in metadata.json
+# the settings ``grid.clearly_stable`` was checked at (docs/dataset.md): the precheck runs only there
+# (at other rates, such as the fingerprints' 250 Hz, or on column towers, every draw is simulated)
+PRECHECKED = {"backend": "pybullet", "generator": "dropper", "seconds": SIMULATED_SECONDS,
+              "hz": SIMULATION_HZ}
 
 # Camera rules by name: (scene, image side px) -> CameraSpec (see goalrl.towers.render).
 CAMERAS: Registry[Any] = Registry("camera", {
@@ -70,6 +75,13 @@ class GenerateConfig:
     """simulation rate, Hz (the paper: 1000; at most 100000)"""
     max_attempts: int = MAX_ATTEMPTS
     """towers sampled at most per balanced scene before giving up (1 to 1000000)"""
+    precheck: bool = True
+    """for a scene designated unstable, skip simulating sampled towers that statics already show
+    standing far from any knife edge (``goalrl.backends.grid.clearly_stable``; only at the settings
+    it was checked at, ``PRECHECKED``: pybullet, dropper towers, 2 s at 1000 Hz): the slot would
+    reject them anyway. The kept tower is always simulated in full, so the
+    bytes do not change (docs/dataset.md). Not in metadata.json: like the worker count, it
+    decides how fast, not what"""
 
     def __post_init__(self) -> None:
         towers.GENERATORS.check(self.generator)
@@ -81,12 +93,14 @@ class GenerateConfig:
         and they still resume."""
         d = asdict(self)
         d["groups"] = list(self.groups)
-        return {k: v for k, v in d.items() if k not in LEGACY or v != LEGACY[k]}
+        return {k: v for k, v in d.items()
+                if k not in SPEED_ONLY and (k not in LEGACY or v != LEGACY[k])}
 
 
 @dataclass
 class SceneOutput:
-    """A finished scene: its metadata ``row``, PNG bytes, and seconds spent per stage."""
+    """A finished scene: its metadata ``row``, PNG bytes, and seconds spent per stage (with
+    ``precheck``, also "prechecked_towers": how many sampled towers statics let it skip, a count)."""
 
     row: dict[str, Any]
     image_png: bytes
@@ -130,7 +144,10 @@ def sample_labelled(
 
     Returns (scene, result, attempts, stable attempts); WorkerError (a RuntimeError) after
     ``max_attempts``.
-    ``clock`` (if given) accumulates seconds under "sample" and "simulate". With ``config.settle``
+    ``clock`` (if given) accumulates seconds under "sample", "precheck" and "simulate". With
+    ``config.precheck`` a tower that statics already show standing is not simulated for a slot
+    designated unstable (``_skips``); it still counts as an attempt and as a
+    stable one, as the simulation would have counted it. With ``config.settle``
     a tower that may be kept unstable is simulated on past tau until it is at rest again (stop
     reason "settled"), so its result already holds the final poses of the after frame.
     """
@@ -138,13 +155,19 @@ def sample_labelled(
     rng = towers.scene_rng(config.seed, group, index)
     want = designated_label(config, index)
     check = {"settle": True} if config.settle and want is not True and _settles(backend) else {}
+    precheck = config.precheck and want is False and all(
+        getattr(config, key) == value for key, value in PRECHECKED.items())
     stable_seen = 0
     for attempt in range(1, config.max_attempts + 1):
         t0 = time.perf_counter()
         scene = towers.sample_tower(group, rng, config.generator)
         t1 = time.perf_counter()
-        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz, **check)
         clock["sample"] = clock.get("sample", 0.0) + t1 - t0
+        if precheck and _skips(scene, clock):
+            stable_seen += 1  # it stands: the simulation would have counted it so
+            continue
+        t1 = time.perf_counter()
+        result = backend.check_stability(scene, seconds=config.seconds, hz=config.hz, **check)
         clock["simulate"] = clock.get("simulate", 0.0) + time.perf_counter() - t1
         stable_seen += int(result.stable)
         if want is None or result.stable == want:
@@ -157,6 +180,19 @@ def sample_labelled(
     raise WorkerError(  # a RuntimeError: one line in the CLI
         f"no {label} tower for {scene_id(group, index)} in {config.max_attempts} attempts"
     )
+
+
+def _skips(scene: Scene, clock: dict[str, float]) -> bool:
+    """Whether a slot designated unstable may skip simulating ``scene``: statics leave no doubt
+    that it stands (``grid.clearly_stable``), so the slot would reject it anyway. Seconds go to
+    ``clock["precheck"]``, skips to ``clock["prechecked_towers"]``."""
+    from goalrl.backends.grid import clearly_stable
+
+    t0 = time.perf_counter()
+    stands = clearly_stable(scene)
+    clock["precheck"] = clock.get("precheck", 0.0) + time.perf_counter() - t0
+    clock["prechecked_towers"] = clock.get("prechecked_towers", 0.0) + float(stands)
+    return stands
 
 
 def _settles(backend: Backend) -> bool:
