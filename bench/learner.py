@@ -57,9 +57,9 @@ def filled_buffer(cfg: TrainConfig, frames: int) -> Any:
     return buffer, grid_shape_of(env), int(env.action_spec.space.n)
 
 
-def per_update_ms(learner: Learner, buffer: Any) -> float:
+def per_update_ms(learner: Learner, buffer: Any, batch: int = BATCH) -> float:
     tic = time.perf_counter()
-    learner.learn(buffer, BATCH, K)
+    learner.learn(buffer, batch, K)
     return 1e3 * (time.perf_counter() - tic) / K
 
 
@@ -111,13 +111,20 @@ def floor_ms(learner: Learner, buffer: Any) -> float:
     return 1e3 * (time.perf_counter() - tic) / K
 
 
-def bench_net(name: str, rounds: int, parts: bool) -> dict[str, Any]:
+def net_setup(name: str) -> tuple[TrainConfig, Any, Any]:
+    """The config, the filled replay buffer and a fresh Q actor of network ``name`` (of NETS)."""
     arch, hidden = NETS[name]
     cfg = TrainConfig(env="stacking", blocks=2, steps=8192, n_envs=64, buffer_size=200_000,
                       arch=arch, hidden=hidden, logger="none").resolved()
     torch.manual_seed(0)
     buffer, shape, n_actions = filled_buffer(cfg, cfg.steps or 0)
     actor = make_qvalue_actor(shape, n_actions, arch=arch, hidden=hidden)  # type: ignore[arg-type]
+    return cfg, buffer, actor
+
+
+def bench_net(name: str, rounds: int, parts: bool) -> dict[str, Any]:
+    arch, hidden = NETS[name]
+    cfg, buffer, actor = net_setup(name)
     old, new = Learner(actor, cfg, lean=False), Learner(copy.deepcopy(actor), cfg)
     assert lean.LeanSteps.of(new, buffer) is not None, "the lean path does not run"
     times: dict[str, list[float]] = {"old": [], "lean": []}
