@@ -45,7 +45,9 @@ pytest: $(STAMP) browser
 # every results/*.json's recorded code still hashes the same (legacy files: results/LEGACY.txt);
 # results/column/ holds the stability tables rerun on column towers (goalrl.experiments.generator_tables);
 # results/views-data/ the camera-view study at 4000 scenes per group, results/resolution-data/ and
-# results/resolution-seed1/ the resolution study at 4000 scenes and with training seed 1 (docs/vision.md)
+# results/resolution-seed1/ the resolution study at 4000 scenes and with training seed 1 (docs/vision.md);
+# results/group-camera/ the stability tables through the group camera, results/baxter-four-engines/
+# the Baxter recipe's own policies judged by all four engines (docs/robot.md)
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
 	$(BIN)/python -m goalrl.results --check --results results/column
@@ -53,6 +55,7 @@ results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check --results results/resolution-data
 	$(BIN)/python -m goalrl.results --check --results results/resolution-seed1
 	$(BIN)/python -m goalrl.results --check --results results/group-camera
+	$(BIN)/python -m goalrl.results --check --results results/baxter-four-engines
 	$(BIN)/python -m goalrl.experiments.generator_tables --check
 	$(BIN)/python -m goalrl.experiments.generator_tables --cameras --check
 

@@ -1,4 +1,4 @@
-"""Recipe: trained GDQN target-stacking policies judged by grid, pymunk and pybullet envs and
+"""Recipe: trained GDQN target-stacking policies judged by grid, pymunk, pybullet and mujoco envs and
 carried out by Baxter (pybullet, full physics); success rates side by side, gaps explained.
 
 For 2, 3 and 4 blocks, one policy per block count (``--run-N``, else trained here and reused
@@ -62,7 +62,9 @@ from goalrl.robot.episode import RobotEpisode, first_disturbance, run_robot_epis
 from goalrl.robot.recording import read_robot_recording, record_robot
 
 NAME = "baxter_target_stacking"
-BACKENDS = ("grid", "pymunk", "pybullet")
+# the engines that judge the same env episodes (--backends; grid first: the others are counted
+# against it); before mujoco joined (2026-12-22) the first three (goalrl.core.replay)
+BACKENDS = ("grid", "pymunk", "pybullet", "mujoco")
 # scale -> (training steps per block count, env episodes per backend, Baxter episodes)
 SCALES: dict[str, tuple[dict[int, int], int, int]] = {
     "smoke": ({2: 1_000, 3: 1_000, 4: 1_000}, 8, 1),
@@ -128,14 +130,25 @@ def _run_folder(args: RecipeArgs, blocks: int) -> Path:
     return args.runs / sub if args.scale == "default" else args.runs / args.scale / sub
 
 
-def env_rates(policy: Policy, blocks: int, episodes: int, seed: int) -> dict[str, list[str]]:
+def env_rates(policy: Policy, blocks: int, episodes: int, seed: int,
+              backends: Sequence[str] = BACKENDS) -> dict[str, list[str]]:
     """Outcome of each of ``episodes`` first episodes per backend (same seed: same episodes)."""
     out = {}
-    for backend in BACKENDS:
+    for backend in backends:
         env = make_env("stacking", n_blocks=blocks, backend=backend, batch_size=[episodes], seed=seed)
         out[backend] = first_outcomes(policy, env)
         env.close()
     return out
+
+
+def parse_backends(parser: Any, text: str) -> tuple[str, ...]:
+    """``--backends``: known engine names, grid first (the others are counted against it)."""
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [n for n in names if n not in BACKENDS]
+    if unknown or not names or names[0] != "grid" or len(set(names)) < len(names):
+        parser.error(f"--backends takes {', '.join(BACKENDS)} (comma-separated, grid first, each "
+                     f"once), got {text!r}")
+    return names
 
 
 def robot_runs(policy: Policy, blocks: int, episodes: int, seed: int,
@@ -299,7 +312,7 @@ def notes_for(extra: dict[str, Any], scale: str, reward: str, sources: Sequence[
              f"its env-only GDQN (sparse reward, 1M steps) SR is {paper}."]
     for n, s in extra.items():
         if not any(s["episodes_differing_from_grid"].values()):
-            lines.append(f"{n}: the three backends judged every episode alike (no knife-edge "
+            lines.append(f"{n}: the {len(s['outcomes'])} backends judged every episode alike (no knife-edge "
                          "structure reached): the env gaps are the policy's, not the physics'.")
         if any(" during move " in lost for lost in s["env_successes_lost_by_robot"]):
             lines.append(f"{n}: a block disturbed while the next block moves in beside it is a "
@@ -322,8 +335,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="reward of the GDQN policies trained here (placement = GDQN+PL, ours)")
     p.add_argument("--blocks", default="2,3,4", help="comma-separated block counts (2, 3, 4)")
     p.add_argument("--record", default="runs/baxter/episode.rrd", help="rerun file (.rrd)")
+    p.add_argument("--backends", default=",".join(BACKENDS),
+                   help="comma-separated engines that judge the env episodes, grid first")
     add_policy_flag(p)
     args = parse_recipe(p, argv)
+    backends = parse_backends(p, args.backends)
     set_threads(1)
     start, (_, episodes, robot_eps) = time.perf_counter(), SCALES[args.scale]
     if args.fingerprint:  # a replay's own folder, emptied first; its recording goes there too
@@ -339,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     given, rates = given_runs(args, blocks), run_policy_sr(args, runs)
     for n in blocks:
         policy = load_policy(runs[n])
-        outcomes = env_rates(policy, n, episodes, args.seed)
+        outcomes = env_rates(policy, n, episodes, args.seed, backends)
         robot[n] = robot_runs(policy, n, robot_eps, args.seed,
                               None if args.fingerprint else FRAME_EVERY)
         trained = training_row(n, Path(runs[n]), rates)

@@ -63,6 +63,12 @@ def test_changed_defaults_replay_older_files_with_the_setting_they_ran() -> None
         "--scale", "default", "--policy-episodes", "0"]  # its own change, not the split's
     assert entry_args(entry("recipes/stability_cam.py", ["--scale", "paper"], old)) == [
         "--scale", "paper", "--camera", "fixed"]
+    baxter = "recipes/baxter_target_stacking.py"  # judged by three engines before mujoco joined
+    assert entry_args(entry(baxter, [], "2026-12-22T05:00:00Z")) == [
+        "--backends", "grid,pymunk,pybullet"]
+    assert entry_args(entry(baxter, [], "2026-12-22T06:30:00Z")) == []
+    committed = json.loads((REPO / "results" / "baxter_target_stacking.json").read_text())
+    assert entry_args(committed["fingerprint"])[-2:] == ["--backends", "grid,pymunk,pybullet"]
     for name in ("", "_arch", "_checkpoint"):  # the committed files: made with the grid split
         data = json.loads((REPO / "results" / f"target_stacking_unseen{name}.json").read_text())
         assert entry_args(data["fingerprint"])[-2:] == ["--split-by", "grid"]
@@ -88,7 +94,8 @@ def test_rl_files_before_the_policy_sr_replay_without_it(recipe: str, taken: str
     from goalrl.core.replay import entry_args
 
     entry = {"recipe": recipe, "args": args, "baseline": {"time_utc": taken}}
-    got = [a for a in entry_args(entry) if a not in ("--split-by", "grid")]  # the unseen split's
+    got = [a for a in entry_args(entry)  # without the unseen split's and Baxter's engines
+           if a not in ("--split-by", "grid", "--backends", "grid,pymunk,pybullet")]
     assert got == [*args, *(["--policy-episodes", "0"] if added else [])]
 
 

@@ -35,8 +35,11 @@ def test_baxter_fingerprint_trains_its_own_policy(tmp_path: Path, load_recipe) -
                  "--blocks", "2",
                  "--run-2", str(tmp_path / "no-such-run"))
     assert res["config"]["runs"]["2"].startswith(str(tmp_path / "a" / "runs" / "fingerprint"))
-    assert res["config"]["robot_episodes"] == 1 and len(res["rows"]) == 6
+    # the training run, one row per judging engine (four), the pybullet env on Baxter's episodes
+    # and Baxter-executed
+    assert res["config"]["robot_episodes"] == 1 and len(res["rows"]) == 7
     fp = res["extra"]["2 blocks"]["fingerprint"]
+    assert set(fp["env_outcomes"]) == {"grid", "pymunk", "pybullet", "mujoco"}
     assert len(fp["best_params_sha256"]) == 64 and len(fp["final_params_sha256"]) == 64
     assert all(len(outs) == 4 for outs in fp["env_outcomes"].values())
     assert len(fp["robot"]) == 1 and len(fp["robot"][0]["logs_sha256"]) == 64

@@ -102,7 +102,8 @@ def test_recipe_smoke(tmp_path: Path):
             "--results", str(tmp_path / "res"), "--record", str(tmp_path / "ep.rrd")]
     assert recipe.main(argv) == 0
     res = json.loads((tmp_path / "res" / "baxter_target_stacking.json").read_text())
-    assert len(res["rows"]) == 6 and all(r["paper"]["SR"] is None for r in res["rows"])  # no robot
+    assert len(res["rows"]) == 7 and all(r["paper"]["SR"] is None for r in res["rows"])  # no robot
+    assert res["rows"][4]["label"] == "2 blocks, mujoco env (8 ep.)"  # the fourth judging engine
     assert res["config"]["reward"] == "placement"  # the best variant, GDQN+PL
     assert (tmp_path / "runs" / "smoke" / "gdqn_pl_2b" / "results.json").is_file()
     assert res["rows"][0]["label"] == "2 blocks, the policy's training run (5 test epochs)"

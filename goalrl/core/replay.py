@@ -58,6 +58,9 @@ CHANGED_DEFAULTS = (
     *(ChangedDefault("--policy-episodes", "0", f"recipes/{name}.py", "2026-12-22T02:00:00Z")
       for name in ("target_stacking", "target_stacking_width", "gridworld_navigation",
                    "baxter_target_stacking")),
+    # the engines that judge the Baxter recipe's env episodes: grid, pymunk, pybullet until mujoco
+    ChangedDefault("--backends", "grid,pymunk,pybullet", "recipes/baxter_target_stacking.py",
+                   "2026-12-22T06:00:00Z"),
 )
 
 
