@@ -21,7 +21,6 @@ median mask size per group (docs/dataset.md).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -108,14 +107,9 @@ def group_camera(scene: Scene, size: int, *, group: str | None = None,
 
 
 def _camera_at(scene: Scene, size: int, distance: float) -> CameraSpec:
-    """The fixed camera's direction, clip planes and ground, ``distance`` m from the box centre."""
-    camera = render.fixed_camera(scene, size)
-    if not len(scene):
-        return camera
-    lo, hi = scene.bounds()
-    target = (lo + hi) / 2
-    eye = target + distance * render.front_direction(math.radians(render.ELEVATION_DEG))
-    return dataclasses.replace(camera, eye=tuple(eye.tolist()), target=tuple(target.tolist()))
+    """The fixed camera's direction, clip planes and ground, ``distance`` m from the box centre
+    (an empty scene: the fixed camera itself)."""
+    return render.camera_at(scene, size, distance if len(scene) else render.FIXED_DISTANCE)
 
 
 def group_pixels_per_metre(group: str, size: int, generator: str = towers.DEFAULT_GENERATOR) -> float:

@@ -23,7 +23,6 @@ bytes.
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import math
 from collections.abc import Callable
@@ -90,9 +89,23 @@ def fixed_camera(scene: Scene, size: int, **_context: object) -> CameraSpec:
     """The "fixed" camera: as ``frame_camera`` but always ``FIXED_DISTANCE`` m from the box centre,
     with fixed clip planes and the ground drawn out to the far one, so the horizon is at the same
     image row in every picture (the view direction never changes)."""
+    return camera_at(scene, size, FIXED_DISTANCE)
+
+
+def camera_at(
+    scene: Scene, size: int, distance: float, direction: np.ndarray | None = None,
+    fov_deg: float = FOV_DEG,
+) -> CameraSpec:
+    """The one builder of the cameras that keep a scale (fixed, group, the views): aimed at the
+    centre of the scene's box from ``distance`` m along ``direction`` (None: the front at
+    ``ELEVATION_DEG``, ``front_direction``), ``size`` x ``size`` px, the fixed clip planes and the
+    ground drawn out to the far one."""
     lo, hi = _box(scene)
-    camera = _front_camera(lo, hi, FIXED_DISTANCE, size)
-    return dataclasses.replace(camera, near=FIXED_NEAR, far=FIXED_FAR, backdrop=True)
+    target = (lo + hi) / 2
+    unit = front_direction(math.radians(ELEVATION_DEG)) if direction is None else direction
+    eye = target + distance * unit
+    return CameraSpec(tuple(eye.tolist()), tuple(target.tolist()), fov_deg, size, size,
+                      FIXED_NEAR, FIXED_FAR, backdrop=True)
 
 
 def fit_distance(lo: np.ndarray, hi: np.ndarray, margin: float = FRAME_MARGIN) -> float:

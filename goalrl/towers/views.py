@@ -138,11 +138,8 @@ class View:
     def camera(self, scene: Scene, size: int, distance: float | None = None) -> CameraSpec:
         """The camera for ``scene`` at ``size`` x ``size`` px, ``distance`` m from the box centre
         (None: ``render.FIXED_DISTANCE``; an ``own_scale`` view gives each row's, ``_distance``)."""
-        lo, hi = scene.bounds()
-        target = (lo + hi) / 2
-        eye = target + (render.FIXED_DISTANCE if distance is None else distance) * self.direction()
-        return CameraSpec(tuple(eye.tolist()), tuple(target.tolist()), self.fov_deg, size,
-                                 size, render.FIXED_NEAR, render.FIXED_FAR, backdrop=True)
+        return render.camera_at(scene, size, render.FIXED_DISTANCE if distance is None else distance,
+                                self.direction(), self.fov_deg)
 
 
 def _turn(azimuth_deg: float) -> tuple[float, float]:

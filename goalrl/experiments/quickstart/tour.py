@@ -36,9 +36,12 @@ class QuickstartScale:
     rl_epochs: int  # test epochs over those steps
 
 
+# default: 600 scenes per group (300 to train): the classifier reaches 0.930 / 0.860 on the two
+# groups' 300 test scenes each (0.895 in all; seed 0, group camera, 12 epochs); at 160 (80 to
+# train) it read 0.763 / 0.520, within 5 points of the majority baseline on 6B-2D-Uni (issue 34)
 SCALES = {
     "smoke": QuickstartScale(("4B-2D-Uni",), 8, 48, 1, 2_000, 4),
-    "default": QuickstartScale(("4B-2D-Uni", "6B-2D-Uni"), 160, 64, 12, 400_000, 40),
+    "default": QuickstartScale(("4B-2D-Uni", "6B-2D-Uni"), 600, 64, 12, 400_000, 40),
 }
 
 
