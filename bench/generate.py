@@ -18,6 +18,10 @@ designated unstable, towers that statics show standing, ``goalrl.backends.grid.c
 are skipped) and checks that both give the same bytes; writes bench/results/generate_precheck.json.
 ``--audit-precheck DATA`` replays every draw of a finished balanced dataset's unstable scenes and
 counts kept towers the pre-check would have skipped (none: the dataset is unchanged by it).
+``--paper-run DIR`` generates the paper's dataset itself (16 groups x 1000 scenes, 224 px, the
+default config, ``--workers`` pool workers) into DIR, end to end, and records wall and CPU time,
+the stages, the digest and the load average before and after; writes
+bench/results/generate_paper.json (DIR is kept: audit it with ``--audit-precheck DIR``).
 ``--settle-agreement N`` compares, on the first N unstable
 towers of every group, the settle run with the full run at 2 s and at a long horizon (where towers
 do come to rest): labels, final poses, simulated seconds. Writes bench/results/generate_settle.json.
@@ -26,6 +30,7 @@ do come to rest): labels, final poses, simulated seconds. Writes bench/results/g
     .venv/bin/python bench/generate.py --compare-settle --groups 4B-2D-Uni,14B-3D-Uni --per-group 40
     .venv/bin/python bench/generate.py --compare-precheck --per-group 20
     .venv/bin/python bench/generate.py --audit-precheck data/stability-paper-dropper-n1000-s0-group
+    .venv/bin/python bench/generate.py --paper-run data/bench-paper-224 --workers 2
     .venv/bin/python bench/generate.py --settle-agreement 8
 """
 
@@ -87,6 +92,27 @@ def run_case(
             sum(g["towers_sampled"] for g in report.summary["groups"].values()) / n, 3
         ),
         "digest": digest,
+    }
+
+
+def paper_run(out: Path, workers: int) -> dict[str, Any]:
+    """The paper's scale at 224 px, generated end to end into ``out`` (new or empty)."""
+    config = GenerateConfig(groups=SCENE_GROUPS, per_group=1000)  # the paper's 16 x 1000
+    load0, cpu0, t0 = os.getloadavg(), _cpu_seconds(), time.perf_counter()
+    report = generate(out, config, workers=workers, progress=True)
+    wall, cpu = time.perf_counter() - t0, _cpu_seconds() - cpu0
+    n = report.built
+    skipped = report.timings.pop("prechecked_towers", 0.0)
+    return {
+        "data": str(out), "scenes": n, "workers": workers, "image_size": config.image_size,
+        "camera": config.camera, "precheck": config.precheck, "settle": config.settle,
+        "wall_s": round(wall, 1), "target_s": 1800.0, "under_target": wall < 1800.0,
+        "scenes_per_s": round(n / wall, 3), "cpu_s_per_scene": round(cpu / n, 4),
+        "stage_s_per_scene": {k: round(v / n, 4) for k, v in sorted(report.timings.items())},
+        "towers_prechecked": int(skipped),
+        "towers_sampled": sum(g["towers_sampled"] for g in report.summary["groups"].values()),
+        "digest": dataset_digest(out), "load_average_before": load0,
+        "load_average_after": os.getloadavg(),
     }
 
 
@@ -236,13 +262,22 @@ def main() -> None:
                         help="with --compare-settle / --compare-precheck")
     parser.add_argument("--rounds", type=int, default=2,
                         help="with --compare-settle / --compare-precheck")
+    parser.add_argument("--paper-run", metavar="DIR", default=None,
+                        help="generate the paper's 16 x 1000 at 224 px into DIR, timed end to end")
+    parser.add_argument("--workers", type=int, default=2, help="with --paper-run")
     parser.add_argument("--settle-agreement", type=int, default=0, metavar="N",
                         help="settle vs full run on N unstable towers per group")
     parser.add_argument("--out", default=None, help="default: bench/results/generate[_settle].json")
     args = parser.parse_args()
     set_threads(1)
+    if args.paper_run:
+        result: dict[str, Any] = {"benchmark": "generate_paper", "provenance": provenance(cells=False),
+                  "run": paper_run(Path(args.paper_run), args.workers)}
+        print(json.dumps({k: v for k, v in result["run"].items() if k != "stage_s_per_scene"}))
+        _write(Path(args.out or "bench/results/generate_paper.json"), result)
+        return
     if args.compare_settle or args.settle_agreement:
-        result: dict[str, Any] = {"benchmark": "generate_settle"}
+        result = {"benchmark": "generate_settle"}
         if args.compare_settle:
             groups = tuple(args.groups.split(","))
             result["timing"] = compare_rule("settle", groups, args.per_group, args.seed, args.rounds)
