@@ -9,8 +9,10 @@ by the real stacking env (2 blocks, 8 x 12 grids) under a uniform random policy,
 round by round so that a machine's load weighs on both alike. Per network (the paper's MLP 2 x
 64, the 2 x 256 of target_stacking_width, the CNN of target_stacking_unseen_arch) it prints the
 median and the best round of each path and their ratio; ``--parts`` also splits the lean update
-into draw / loss forward / backward / clip + Adam / the rest, with a floor: the same replay draw,
-forward and backward with no optimizer at all. Writes bench/results/learner.json.
+into draw / target forward / loss + backward / clip + Adam / the rest, with a floor (the same
+replay draw, forward and backward with no optimizer at all) and, for an MLP, the time of its
+matrix products alone on operands of the same shapes (what no dispatch saving can take away).
+Writes bench/results/learner.json.
 
     python bench/learner.py [--rounds 40] [--nets mlp64,mlp256,cnn] [--parts]
 """
@@ -63,33 +65,48 @@ def per_update_ms(learner: Learner, buffer: Any, batch: int = BATCH) -> float:
     return 1e3 * (time.perf_counter() - tic) / K
 
 
+def _loss_backward(steps: lean.LeanSteps, batch: tuple[torch.Tensor, ...], next_q: torch.Tensor,
+                   grads: list[torch.Tensor]) -> None:
+    """One minibatch's loss and backward as the lean update runs them: an MLP's by hand into
+    ``grads``, a CNN's through autograd into the parameters' ``.grad``."""
+    if steps.by_hand is not None:
+        with torch.no_grad():
+            steps._loss_and_grads(*batch, next_q, grads)
+        return
+    value = steps._loss(*batch, next_q)
+    for p in steps.params:
+        p.grad = None
+    lean._backward(value)
+
+
 def parts_ms(learner: Learner, buffer: Any) -> dict[str, float]:
     """One lean run of K updates split into its parts (ms per update)."""
     steps = lean.LeanSteps.of(learner, buffer)
     assert steps is not None
     pc = time.perf_counter
-    spent = dict.fromkeys(("draw", "loss forward", "backward", "clip + Adam", "target, rest"), 0.0)
+    spent = dict.fromkeys(("draw", "target forward", "loss + backward", "clip + Adam", "target, rest"), 0.0)
     tic = pc()
-    batches = list(zip(*steps._draw(BATCH, K), strict=True))
+    draw = steps._draw(BATCH, K)
+    batches = list(zip(*(t.split(BATCH) for t in draw), strict=True))
     adam = lean._FlatAdam.of(learner.optim, steps.params, K)
     assert adam is not None
     spent["draw"] = pc() - tic
-    for batch in batches:
+    next_qs: list[torch.Tensor] = []
+    for i, batch in enumerate(batches):
         t0 = pc()
-        value = steps._loss(*batch)
+        if i == len(next_qs):
+            next_qs += steps._next_q(draw[1], i, K, BATCH)
         t1 = pc()
-        for p in steps.params:
-            p.grad = None
-        lean._backward(value)
+        _loss_backward(steps, batch, next_qs[i], adam.grad_views)
         t2 = pc()
         with torch.no_grad():
-            adam.step([p.grad for p in steps.params], 10.0)  # type: ignore[misc]
+            grads = adam.grad_views if steps.by_hand is not None else [p.grad for p in steps.params]
+            adam.step(grads, 10.0)  # type: ignore[arg-type]
         t3 = pc()
         lean._target_step(learner.updater)
         learner.steps += 1
-        value.detach()
-        spent["loss forward"] += t1 - t0
-        spent["backward"] += t2 - t1
+        spent["target forward"] += t1 - t0
+        spent["loss + backward"] += t2 - t1
         spent["clip + Adam"] += t3 - t2
         spent["target, rest"] += pc() - t3
     tic = pc()
@@ -99,16 +116,49 @@ def parts_ms(learner: Learner, buffer: Any) -> dict[str, float]:
 
 
 def floor_ms(learner: Learner, buffer: Any) -> float:
-    """The lean draw, loss forward and backward of K minibatches, no clip, optimizer or target."""
+    """The lean draw, target forward, loss and backward of K minibatches; no clip, optimizer or
+    target update."""
     steps = lean.LeanSteps.of(learner, buffer)
     assert steps is not None
+    scratch = [torch.empty_like(p) for p in steps.params]
     tic = time.perf_counter()
-    for batch in zip(*steps._draw(BATCH, K), strict=True):
-        value = steps._loss(*batch)
-        for p in steps.params:
-            p.grad = None
-        lean._backward(value)
+    draw = steps._draw(BATCH, K)
+    with torch.no_grad():  # no target updates here: one forward over all K minibatches
+        next_qs = lean._run(steps.target_body, draw[1].to(torch.float32)).split(BATCH)
+    for batch, next_q in zip(zip(*(t.split(BATCH) for t in draw), strict=True), next_qs, strict=True):
+        _loss_backward(steps, batch, next_q, scratch)
     return 1e3 * (time.perf_counter() - tic) / K
+
+
+def matmul_ms(learner: Learner, buffer: Any, reps: int = 4) -> float | None:
+    """The matrix products alone of one lean MLP update (ms, best of ``reps`` runs of K): per
+    minibatch the online forward's ``addmm`` per layer, the backward's weight product per layer
+    and input product per layer but the first, and a 1/K share of the target forward over all K
+    minibatches; on operands of the same shapes. None for a CNN."""
+    steps = lean.LeanSteps.of(learner, buffer)
+    if steps is None or steps.by_hand is None:
+        return None
+    layers = [extra for fn, extra in steps.body if fn is torch._C._nn.linear]
+    with torch.no_grad():
+        ws = [(w.detach().clone(), b.detach().clone()) for w, b, *_ in layers]
+        x = torch.rand(BATCH * K, ws[0][0].shape[1])
+        acts = [x[:BATCH]] + [torch.rand(BATCH, w.shape[0]) for w, _ in ws]
+        best = float("inf")
+        for _ in range(reps):
+            tic = time.perf_counter()
+            h = x
+            for w, b in ws:  # the target forward, once per K
+                h = torch.addmm(b, h, w.t())
+            for _ in range(K):
+                for (w, b), a in zip(ws, acts, strict=False):
+                    torch.addmm(b, a, w.t())
+                for j, (w, _) in enumerate(ws):
+                    d = acts[j + 1]
+                    torch.mm(d.t(), acts[j])
+                    if j:
+                        torch.mm(d, w)
+            best = min(best, time.perf_counter() - tic)
+    return 1e3 * best / K
 
 
 def net_setup(name: str) -> tuple[TrainConfig, Any, Any]:
@@ -130,6 +180,7 @@ def bench_net(name: str, rounds: int, parts: bool) -> dict[str, Any]:
     times: dict[str, list[float]] = {"old": [], "lean": []}
     split: list[dict[str, float]] = []
     floors: list[float] = []
+    matmuls: list[float] = []
     old.learn(buffer, BATCH, K), new.learn(buffer, BATCH, K)  # warm-up; Adam's state set up
     for _ in range(rounds):
         times["old"].append(per_update_ms(old, buffer))
@@ -137,6 +188,8 @@ def bench_net(name: str, rounds: int, parts: bool) -> dict[str, Any]:
         if parts:
             split.append(parts_ms(new, buffer))
             floors.append(floor_ms(new, buffer))
+            if (mm := matmul_ms(new, buffer)) is not None:
+                matmuls.append(mm)
     row: dict[str, Any] = {"net": name, "arch": arch, "hidden": hidden, "batch": BATCH, "k": K,
                            "rounds": rounds, "transitions": len(buffer)}
     for path, ts in times.items():
@@ -147,6 +200,8 @@ def bench_net(name: str, rounds: int, parts: bool) -> dict[str, Any]:
     if parts:
         row["lean_parts_ms_median"] = {k: statistics.median(s[k] for s in split) for k in split[0]}
         row["floor_ms_median"] = statistics.median(floors)
+        if matmuls:
+            row["matmul_ms_median"] = statistics.median(matmuls)
     return row
 
 
@@ -172,7 +227,9 @@ def main() -> int:
         if "lean_parts_ms_median" in r:
             parts = ", ".join(f"{k} {v:.3f}" for k, v in r["lean_parts_ms_median"].items())
             print(f"{r['net']} lean parts (ms per update, medians): {parts}; "
-                  f"floor (draw + forward + backward only) {r['floor_ms_median']:.3f}")
+                  f"floor (draw + forward + backward only) {r['floor_ms_median']:.3f}"
+                  + (f"; its matrix products alone {r['matmul_ms_median']:.3f}"
+                     if "matmul_ms_median" in r else ""))
     payload = {"bench": "learner", "threads": 1, "batch": BATCH, "updates_per_draw": K,
                "rows": rows, "provenance": provenance(cells=False),
                "note": "ms per learner update (its share of one k x 128 replay draw, loss forward, "

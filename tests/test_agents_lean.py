@@ -77,7 +77,9 @@ def test_lean_steps_are_the_tensordict_steps_bit_for_bit(case: str) -> None:
     old, new = learners(cfg)
     buffer = make_buffer(cfg)
     buffer.extend(transitions(600))
-    assert LeanSteps.of(new, buffer) is not None  # the lean path runs, not the fallback
+    steps = LeanSteps.of(new, buffer)
+    assert steps is not None  # the lean path runs, not the fallback
+    assert (steps.by_hand is None) == (cfg.arch == "cnn")  # an MLP's backward by hand
     losses_old, losses_new = [], []
     for k in (16, 1, 7):
         rng = torch.get_rng_state()
@@ -88,6 +90,22 @@ def test_lean_steps_are_the_tensordict_steps_bit_for_bit(case: str) -> None:
         assert torch.equal(after_old, torch.get_rng_state())  # the same draws, no more
         buffer.extend(transitions(100, seed=k))
     assert losses_old == losses_new and len(losses_new) == 24
+    assert_same(old, new)
+
+
+@pytest.mark.parametrize("hidden", [64, 256])
+def test_one_target_forward_over_the_tables_minibatches(hidden: int) -> None:
+    """At the tables' shapes (16 minibatches of 128 between two target copies, so the target
+    network's forward runs once over 2048 rows) the lean steps are still ``Learner.update``'s."""
+    cfg = TrainConfig(env="stacking", buffer_size=4096, target_period=1000, hidden=hidden).resolved()
+    old, new = learners(cfg)
+    buffer = make_buffer(cfg)
+    buffer.extend(transitions(3000))
+    for k in (16, 16):
+        rng = torch.get_rng_state()
+        losses_old = old.learn(buffer, 128, k)
+        torch.set_rng_state(rng)
+        assert new.learn(buffer, 128, k) == losses_old
     assert_same(old, new)
 
 

@@ -12,7 +12,12 @@ runs k updates with the same arithmetic on plain tensors:
   (``index_select``); the uint8 grids stacked once, cast to float32 per minibatch (a cast is
   exact); ``gamma * (1 - terminated)`` is one elementwise product for all k;
 * loss: ``GDQNLoss.forward``'s kernels (each ``GoalQNet`` layer as the call its ``forward``
-  makes; no ``td_error``: the batch is thrown away), backward through the autograd engine;
+  makes; no ``td_error``: the batch is thrown away); the target network's forward runs once over
+  the minibatches between two hard target copies instead of once per minibatch (larger matrix
+  products, the same bits per row);
+* backward: for an MLP (Linear and ReLU layers, l2 or smooth_l1 loss) by hand, the kernels the
+  autograd engine's nodes run, called directly, each gradient written into the flat Adam's buffer
+  (``_loss_and_grads``); for a CNN, and for Adam's first step, through the autograd engine;
 * clipping: ``clip_grad_norm_(foreach=True)``'s kernels (per-gradient norms, the norm of their
   stack, the clamped ratio), the scaling on a flat copy of the gradients;
 * Adam: ``_multi_tensor_adam``'s kernels in its order (no capturable, amsgrad, weight decay or
@@ -121,6 +126,7 @@ class LeanSteps:
         self.body, self.target_body = body, target_body
         self.keys = list(learner.loss.value_network.in_keys)
         self.params = list(learner.optim.param_groups[0]["params"])
+        self.by_hand = _by_hand_layers(body, self.params, learner.loss.loss_function)
 
     @classmethod
     def of(cls, learner: Learner, buffer: Any) -> LeanSteps | None:
@@ -163,9 +169,10 @@ class LeanSteps:
         x = torch.stack(grids, dim=-3)
         return x.flatten(1) if net.arch == "mlp" else x
 
-    def _draw(self, batch_size: int, k: int) -> tuple[list[Tensor], ...]:
-        """One replay draw of ``batch_size * k`` (the sampler's own ``randint``), as the k
-        minibatches' (inputs, next inputs, actions [B, 1], rewards, gamma * (1 - terminated))."""
+    def _draw(self, batch_size: int, k: int) -> tuple[Tensor, ...]:
+        """One replay draw of ``batch_size * k`` (the sampler's own ``randint``): the k
+        minibatches' (inputs, next inputs, actions [kB, 1], rewards, gamma * (1 - terminated)),
+        end to end (minibatch i is rows ``i * batch_size`` on)."""
         loss, storage = self.learner.loss, self.buffer._storage
         index, _ = self.buffer._sampler.sample(storage, batch_size * k)
         td, tk = storage._storage, loss.tensor_keys
@@ -176,33 +183,99 @@ class LeanSteps:
         nx = self._inputs(data, ("next",), loss._target_net())
         action = data[(tk.action,)].unsqueeze(-1)
         discount = loss.value_estimator.gamma * (~data[("next", tk.terminated)]).int()
-        return tuple(t.split(batch_size) for t in (x, nx, action, data[("next", tk.reward)], discount))
+        return x, nx, action, data[("next", tk.reward)], discount
 
-    def _loss(self, x: Tensor, nx: Tensor, action: Tensor, reward: Tensor, discount: Tensor) -> Tensor:
-        """``GDQNLoss.forward``'s loss of one minibatch (``td_error`` not computed)."""
+    def _next_q(self, nx: Tensor, start: int, k: int, batch_size: int) -> list[Tensor]:
+        """The target network's Q values of minibatch ``start`` and of those after it up to the
+        step whose target update changes the network (a hard copy; a soft update changes it every
+        step), in one forward over their rows. A row's output takes the same bits whatever rows the
+        matrix product has beside it (measured for MKL's and oneDNN's CPU kernels at these
+        shapes; ``tests/test_agents_lean.py`` checks the whole against ``Learner.update``)."""
+        n = _unchanged_target_steps(self.learner.updater, k - start)
+        with torch.no_grad():
+            rows = nx[start * batch_size:(start + n) * batch_size].to(torch.float32)
+            return list(_run(self.target_body, rows).split(batch_size))
+
+    def _loss(self, x: Tensor, nx: Tensor, action: Tensor, reward: Tensor, discount: Tensor,
+              next_q: Tensor) -> Tensor:
+        """``GDQNLoss.forward``'s loss of one minibatch (``td_error`` not computed), given the
+        target network's Q values of its next inputs (``_next_q``)."""
         loss = self.learner.loss
-        x, nx = x.to(torch.float32), nx.to(torch.float32)
-        q = _run(self.body, x)
+        q = _run(self.body, x.to(torch.float32))
         pred = torch.gather(q, -1, action).squeeze(-1)
         with torch.no_grad():
-            next_q = _run(self.target_body, nx)
             if loss.double_dqn:
-                chosen = _run(self.body, nx).argmax(-1, keepdim=True)
+                chosen = _run(self.body, nx.to(torch.float32)).argmax(-1, keepdim=True)
                 next_value = torch.gather(next_q, -1, chosen)
             else:
                 next_value = next_q.max(-1, keepdim=True).values
             target = (reward + discount * next_value).squeeze(-1)
         return distance_loss(pred, target, loss.loss_function).mean()
 
+    def _loss_and_grads(self, x: Tensor, nx: Tensor, action: Tensor, reward: Tensor,
+                        discount: Tensor, next_q: Tensor, grads: list[Tensor]) -> Tensor:
+        """``_loss`` and its backward for an MLP of Linear and ReLU layers, without the autograd
+        engine (under ``no_grad``): the kernels its nodes run, on the same operands, so the same
+        bits (``tests/test_agents_lean.py``): the mean's ``grad / numel``, ``mse_loss_backward``
+        (or ``smooth_l1_loss_backward``), gather's ``scatter_add_`` into zeros, per Linear
+        ``addmm``'s ``grad.t() @ input`` (its weight is the transposed ``mat2``) and the bias's
+        sum over the batch, ``grad @ weight`` for its input, ReLU's ``threshold_backward``. The
+        gradients are written into ``grads`` (views of the flat Adam's buffer, in ``params``'s
+        order); the first layer's input gets none."""
+        loss = self.learner.loss
+        acts = [x.to(torch.float32)]  # acts[j]: the input of layer j
+        for fn, extra in self.body:
+            acts.append(fn(acts[-1], *extra))
+        q = acts[-1]
+        pred = torch.gather(q, -1, action).squeeze(-1)
+        if loss.double_dqn:
+            chosen = _run(self.body, nx.to(torch.float32)).argmax(-1, keepdim=True)
+            next_value = torch.gather(next_q, -1, chosen)
+        else:
+            next_value = next_q.max(-1, keepdim=True).values
+        target = (reward + discount * next_value).squeeze(-1)
+        per = distance_loss(pred, target, loss.loss_function)
+        value = per.mean()
+        d = torch.ones_like(value).expand(per.shape) / per.numel()
+        if loss.loss_function == "l2":
+            d = torch.ops.aten.mse_loss_backward(d, pred, target, 0)
+        else:
+            d = torch.ops.aten.smooth_l1_loss_backward(d, pred, target, 0, 1.0)
+        d = torch.zeros_like(q).scatter_add_(-1, action, d.unsqueeze(-1))
+        for j in range(len(self.body) - 1, -1, -1):
+            slots = self.by_hand[j]  # type: ignore[index]
+            if slots is None:  # a ReLU: its output is acts[j + 1]
+                d = torch.ops.aten.threshold_backward(d, acts[j + 1], 0)
+                continue
+            weight = self.body[j][1][0]
+            torch.mm(d.t(), acts[j], out=grads[slots[0]])
+            torch.sum(d, 0, out=grads[slots[1]])
+            if j:
+                d = torch.mm(d, weight)
+        return value
+
     def run(self, batch_size: int, k: int) -> list[float]:
         """k updates of ``batch_size`` (one draw of ``batch_size * k``, then k slices); the losses."""
         learner, params = self.learner, self.params
-        batches = zip(*self._draw(batch_size, k), strict=True)
+        draw = self._draw(batch_size, k)
+        x, nx, action, reward, discount = (t.split(batch_size) for t in draw)
+        batches = zip(x, nx, action, reward, discount, strict=True)
         adam, flat = _FlatAdam.of(learner.optim, params, k), True
         losses: list[Tensor] = []
+        next_qs: list[Tensor] = []
         try:
-            for batch in batches:
-                value = self._loss(*batch)
+            for i, batch in enumerate(batches):
+                if i == len(next_qs):  # the target changed (or this is the first step)
+                    next_qs += self._next_q(draw[1], i, k, batch_size)
+                if adam is not None and self.by_hand is not None:  # the MLP's backward by hand
+                    with torch.no_grad():
+                        value = self._loss_and_grads(*batch, next_qs[i], adam.grad_views)
+                        adam.step(adam.grad_views, 10.0)
+                    _target_step(learner.updater)
+                    learner.steps += 1
+                    losses.append(value)
+                    continue
+                value = self._loss(*batch, next_qs[i])
                 for p in params:
                     p.grad = None
                 _backward(value)
@@ -224,6 +297,31 @@ class LeanSteps:
             if adam is not None:
                 adam.close()
         return torch.stack(losses).tolist() if losses else []
+
+
+def _by_hand_layers(body: list[Op], params: list[Tensor],
+                    loss_function: str) -> list[tuple[int, int] | None] | None:
+    """Per layer of an MLP body (Linear, ReLU, ..., Linear, every Linear with a bias), the
+    positions of its weight and bias in ``params`` (None for a ReLU); None where the body is not
+    such an MLP, its parameters are not exactly ``params`` or the loss is not l2 or smooth_l1
+    (``LeanSteps._loss_and_grads`` then is not used)."""
+    if loss_function not in ("l2", "smooth_l1") or len(body) % 2 == 0:
+        return None
+    at = {id(p): i for i, p in enumerate(params)}
+    slots: list[tuple[int, int] | None] = []
+    for j, (fn, extra) in enumerate(body):
+        if j % 2:
+            if fn not in (torch.relu, torch.relu_):
+                return None
+            slots.append(None)
+            continue
+        if fn is not torch._C._nn.linear or extra[1] is None or extra[0].dim() != 2:
+            return None
+        if id(extra[0]) not in at or id(extra[1]) not in at:
+            return None
+        slots.append((at[id(extra[0])], at[id(extra[1])]))
+    used = sorted(i for pair in slots if pair is not None for i in pair)
+    return slots if used == list(range(len(params))) else None
 
 
 def _backward(value: Tensor) -> None:
@@ -248,6 +346,15 @@ def _clip_coef(grads: list[Tensor], max_norm: float) -> Tensor:
     total = torch.linalg.vector_norm(torch.stack(norms), 2.0)
     # max_norm / (total + 1e-6): Tensor.__rtruediv__ is reciprocal() * other
     return torch.clamp((total + 1e-6).reciprocal() * float(max_norm), max=1.0)
+
+
+def _unchanged_target_steps(updater: Any, remaining: int) -> int:
+    """How many of the next ``remaining`` steps use the target network as it is now: up to and
+    including the step after which ``HardUpdate`` copies (it copies once ``counter + 1`` reaches
+    the interval); one for any other updater (``SoftUpdate`` moves the target every step)."""
+    if type(updater) is HardUpdate:
+        return min(remaining, max(1, updater.value_network_update_interval - updater.counter))
+    return 1
 
 
 def _target_step(updater: Any) -> None:
@@ -318,10 +425,12 @@ class _FlatAdam:
         return cls(optim, params, t)
 
     def step(self, grads: list[Tensor], max_norm: float) -> None:
-        """Clip ``grads`` (the parameters' ``.grad``) and take one Adam step."""
+        """Clip ``grads`` (the parameters' ``.grad``, or ``grad_views`` already filled) and take
+        one Adam step."""
         coef = _clip_coef(grads, max_norm)
         g = self.grad
-        torch.cat([x.reshape(-1) for x in grads], out=g)
+        if grads is not self.grad_views:
+            torch.cat([x.reshape(-1) for x in grads], out=g)
         g.mul_(coef)  # clip_grad_norm_'s _foreach_mul_
         group = self.optim.param_groups[0]
         beta1, beta2 = group["betas"]
