@@ -70,12 +70,8 @@ def clearly_stable(scene: Scene, margin: float = CLEAR_MARGIN) -> bool:
     """
     if not len(scene):
         return True
-    boxes = boxes_of(scene)
-    scale = scene_scale(scene)
-    vertical = [c for c in find_contacts(boxes, CONTACT_TOL * scale) if c.axis == 2]
-    if sorted(c.b for c in vertical) != list(range(len(scene))):
-        return False
-    return bool(support_margins(boxes, vertical).min() >= margin * scale)
+    inside = support_margin(scene)  # None: some block rests on no body or on several
+    return inside is not None and inside >= margin * scene_scale(scene)
 
 
 def contact_kind(scene: Scene) -> str:
