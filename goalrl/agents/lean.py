@@ -200,17 +200,21 @@ class LeanSteps:
               next_q: Tensor) -> Tensor:
         """``GDQNLoss.forward``'s loss of one minibatch (``td_error`` not computed), given the
         target network's Q values of its next inputs (``_next_q``)."""
-        loss = self.learner.loss
         q = _run(self.body, x.to(torch.float32))
         pred = torch.gather(q, -1, action).squeeze(-1)
         with torch.no_grad():
-            if loss.double_dqn:
-                chosen = _run(self.body, nx.to(torch.float32)).argmax(-1, keepdim=True)
-                next_value = torch.gather(next_q, -1, chosen)
-            else:
-                next_value = next_q.max(-1, keepdim=True).values
-            target = (reward + discount * next_value).squeeze(-1)
-        return distance_loss(pred, target, loss.loss_function).mean()
+            target = self._td_target(nx, reward, discount, next_q)
+        return distance_loss(pred, target, self.learner.loss.loss_function).mean()
+
+    def _td_target(self, nx: Tensor, reward: Tensor, discount: Tensor, next_q: Tensor) -> Tensor:
+        """The loss's TD(0) target ``r + gamma (1 - terminated) max_a' Q_target(s', a')`` (double
+        DQN: the online network picks a'), under ``no_grad``."""
+        if self.learner.loss.double_dqn:
+            chosen = _run(self.body, nx.to(torch.float32)).argmax(-1, keepdim=True)
+            next_value = torch.gather(next_q, -1, chosen)
+        else:
+            next_value = next_q.max(-1, keepdim=True).values
+        return (reward + discount * next_value).squeeze(-1)
 
     def _loss_and_grads(self, x: Tensor, nx: Tensor, action: Tensor, reward: Tensor,
                         discount: Tensor, next_q: Tensor, grads: list[Tensor]) -> Tensor:
@@ -228,12 +232,7 @@ class LeanSteps:
             acts.append(fn(acts[-1], *extra))
         q = acts[-1]
         pred = torch.gather(q, -1, action).squeeze(-1)
-        if loss.double_dqn:
-            chosen = _run(self.body, nx.to(torch.float32)).argmax(-1, keepdim=True)
-            next_value = torch.gather(next_q, -1, chosen)
-        else:
-            next_value = next_q.max(-1, keepdim=True).values
-        target = (reward + discount * next_value).squeeze(-1)
+        target = self._td_target(nx, reward, discount, next_q)
         per = distance_loss(pred, target, loss.loss_function)
         value = per.mean()
         d = torch.ones_like(value).expand(per.shape) / per.numel()
