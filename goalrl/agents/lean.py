@@ -127,6 +127,10 @@ class LeanSteps:
         self.keys = list(learner.loss.value_network.in_keys)
         self.params = list(learner.optim.param_groups[0]["params"])
         self.by_hand = _by_hand_layers(body, self.params, learner.loss.loss_function)
+        # the target forward over several minibatches at once only without convolutions: an MLP's
+        # time is per call, a CNN's is arithmetic (2048 rows of its activations, 25 MB at the
+        # tables' grids, spill the cache: measured no faster)
+        self.target_rows = all(fn is not torch.conv2d for fn, _ in target_body)
 
     @classmethod
     def of(cls, learner: Learner, buffer: Any) -> LeanSteps | None:
@@ -186,12 +190,12 @@ class LeanSteps:
         return x, nx, action, data[("next", tk.reward)], discount
 
     def _next_q(self, nx: Tensor, start: int, k: int, batch_size: int) -> list[Tensor]:
-        """The target network's Q values of minibatch ``start`` and of those after it up to the
-        step whose target update changes the network (a hard copy; a soft update changes it every
-        step), in one forward over their rows. A row's output takes the same bits whatever rows the
+        """The target network's Q values of minibatch ``start`` and, for an MLP, of those after
+        it up to the step whose target update changes the network (a hard copy; a soft update
+        changes it every step), in one forward over their rows. A row's output takes the same bits whatever rows the
         matrix product has beside it (measured for MKL's and oneDNN's CPU kernels at these
         shapes; ``tests/test_agents_lean.py`` checks the whole against ``Learner.update``)."""
-        n = _unchanged_target_steps(self.learner.updater, k - start)
+        n = _unchanged_target_steps(self.learner.updater, k - start) if self.target_rows else 1
         with torch.no_grad():
             rows = nx[start * batch_size:(start + n) * batch_size].to(torch.float32)
             return list(_run(self.target_body, rows).split(batch_size))
