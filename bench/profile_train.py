@@ -2,8 +2,8 @@
 
 Runs the trainer at the tables' settings (target stacking, MLP 2 x 64, 64 envs, 16 batches of 128
 every 256 env steps, one thread) under cProfile and splits the wall time of ``train`` into the
-parts that a speed-up would have to shrink: the learner (``goalrl.agents.lean``: replay draw, loss
-forward, backward, gradient clip + Adam, target sync), replay extend, the collector (env step,
+parts that a speed-up would have to shrink: the learner (``goalrl.agents.lean``: replay draw, target
+forward, the MLP's loss and backward by hand, gradient clip + Adam, target sync), replay extend, the collector (env step,
 policy) and the rest (test epochs, checkpoints, the learning-curve figure, imports). A learner
 call is k updates (``ms/call`` of its parts is per update); ``bench/learner.py`` times an update
 without cProfile. Parts are cumulative times of named
@@ -37,8 +37,11 @@ PARTS: tuple[tuple[str, str, str, int], ...] = (
     ("train (total)", "goalrl/agents/trainer.py", "train", 0),
     ("learner (Learner.learn: k updates a call)", "goalrl/agents/trainer.py", "learn", 1),
     ("replay draw (LeanSteps._draw)", "goalrl/agents/lean.py", "_draw", 2),
-    ("loss forward (LeanSteps._loss)", "goalrl/agents/lean.py", "_loss", 2),
-    ("backward", "goalrl/agents/lean.py", "_backward", 2),
+    ("target forward (LeanSteps._next_q)", "goalrl/agents/lean.py", "_next_q", 2),
+    ("loss + backward by hand (MLP: LeanSteps._loss_and_grads)", "goalrl/agents/lean.py",
+     "_loss_and_grads", 2),
+    ("loss forward (autograd path: LeanSteps._loss)", "goalrl/agents/lean.py", "_loss", 2),
+    ("backward (autograd path)", "goalrl/agents/lean.py", "_backward", 2),
     ("gradient clip + Adam (_FlatAdam.step)", "goalrl/agents/lean.py", "step", 2),
     ("target sync", "goalrl/agents/lean.py", "_target_step", 2),
     ("replay extend", "replay_buffers/replay_buffers/tensordict.py", "extend", 1),
