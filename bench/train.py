@@ -33,6 +33,9 @@ from pathlib import Path
 from typing import Any
 from unittest import mock
 
+# the tables' Q networks, as bench/learner.py times them (run as a script, bench/ is on the path)
+from learner import NETS
+
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.trainer import train
 from goalrl.core.io import atomic_write_text
@@ -42,9 +45,6 @@ from goalrl.core.threads import set_threads
 OUT = Path("bench/results/train.json")
 # (our updates, batch) per 256 env steps and the SB3 (train_freq, gradient_steps) of the same rate
 RATES = {"tables": (16, 128, 256, 16), "sb3": (64, 32, 4, 1)}
-# the Q networks of the tables: (arch, hidden); the paper's MLP, target_stacking_width's, the CNN
-# of target_stacking_unseen_arch
-NETS = {"mlp64": ("mlp", 64), "mlp256": ("mlp", 256), "cnn": ("cnn", 64)}
 
 
 def peak_rss_mb() -> float:
@@ -84,20 +84,18 @@ def sb3_policy_kwargs(net: str, grid_shape: tuple[int, int]) -> dict[str, Any]:
 
 
 def _sb3_grid_cnn() -> type:
-    """``GoalQNet``'s CNN body (two 3 x 3 convolutions of 32, a linear layer of ``hidden``, ReLUs)
-    as an SB3 features extractor (its Q head adds the last linear layer)."""
+    """``GoalQNet``'s CNN body without its last linear layer (two 3 x 3 convolutions of 32, a
+    linear layer of ``hidden``, ReLUs) as an SB3 features extractor; SB3's Q head adds the last."""
     import torch
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    from goalrl.agents.networks import GoalQNet
 
     class GridCNN(BaseFeaturesExtractor):  # type: ignore[misc]
         def __init__(self, observation_space: Any, grid_shape: tuple[int, int], hidden: int) -> None:
             super().__init__(observation_space, features_dim=hidden)
-            h, w = grid_shape
-            self.grid_shape = (h, w)
-            self.body = torch.nn.Sequential(
-                torch.nn.Conv2d(2, 32, 3, padding=1), torch.nn.ReLU(),
-                torch.nn.Conv2d(32, 32, 3, padding=1), torch.nn.ReLU(), torch.nn.Flatten(1),
-                torch.nn.Linear(32 * h * w, hidden), torch.nn.ReLU())
+            self.grid_shape = tuple(grid_shape)
+            self.body = GoalQNet(self.grid_shape, 1, arch="cnn", hidden=hidden).body[:-1]
 
         def forward(self, obs: dict[str, Any]) -> Any:
             grids = torch.stack([obs["observation"], obs["desired_goal"]], dim=1)
