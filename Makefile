@@ -48,7 +48,8 @@ pytest: $(STAMP) browser
 # results/resolution-seed1/ the resolution study at 4000 scenes and with training seed 1 (docs/vision.md);
 # results/group-camera/ the stability tables through the group camera, results/baxter-four-engines/
 # the Baxter recipe's own policies judged by all four engines (docs/robot.md); results/camera-study/
-# the views recipe once per seed and their merge (goalrl.experiments.camera_study, docs/vision.md)
+# the views recipe once per seed and their merge (goalrl.experiments.camera_study, docs/vision.md);
+# results/shape-split/ the unseen recipe on the held-out split by shape (env v1, docs/agents.md)
 results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check
 	$(BIN)/python -m goalrl.results --check --results results/column
@@ -57,6 +58,7 @@ results-check: $(STAMP)
 	$(BIN)/python -m goalrl.results --check --results results/resolution-seed1
 	$(BIN)/python -m goalrl.results --check --results results/group-camera
 	$(BIN)/python -m goalrl.results --check --results results/baxter-four-engines
+	$(BIN)/python -m goalrl.results --check --results results/shape-split
 	for s in 0 1 2; do $(BIN)/python -m goalrl.results --check --results results/camera-study/s$$s || exit 1; done
 	$(BIN)/python -m goalrl.experiments.camera_study --check
 	$(BIN)/python -m goalrl.experiments.generator_tables --check
