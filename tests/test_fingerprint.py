@@ -68,7 +68,9 @@ def test_changed_defaults_replay_older_files_with_the_setting_they_ran() -> None
         "--backends", "grid,pymunk,pybullet"]
     assert entry_args(entry(baxter, [], "2026-12-22T06:30:00Z")) == []
     committed = json.loads((REPO / "results" / "baxter_target_stacking.json").read_text())
-    assert entry_args(committed["fingerprint"])[-2:] == ["--backends", "grid,pymunk,pybullet"]
+    # rerun after mujoco joined (2026-12-22): replayed with its own arguments, all four engines
+    assert entry_args(committed["fingerprint"]) == committed["fingerprint"]["args"]
+    assert "--backends" not in entry_args(committed["fingerprint"])
     for name in ("", "_arch", "_checkpoint"):  # the committed files: made with the grid split
         data = json.loads((REPO / "results" / f"target_stacking_unseen{name}.json").read_text())
         assert entry_args(data["fingerprint"])[-2:] == ["--split-by", "grid"]
