@@ -71,7 +71,7 @@ def test_split_by_picks_the_v0_or_v1_structures(unseen_run: Path, capsys) -> Non
 
 
 def test_bad_requests_are_refused_with_the_reason(unseen_run: Path) -> None:
-    with pytest.raises(ValueError, match="unknown checkpoint 'last'; choose best or final"):
+    with pytest.raises(ValueError, match="unknown checkpoint 'last'; choose best, final or epochN"):
         evaluate_checkpoint(unseen_run, which="last")
     with pytest.raises(ValueError, match="episodes must be >= 1, got 0"):
         evaluate_checkpoint(unseen_run, episodes=0)

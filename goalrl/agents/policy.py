@@ -1,7 +1,9 @@
 """Checkpoints of trained Q networks and ``load_policy`` for code that runs a trained agent.
 
 A run folder holds ``policy_best.pt`` (the best test epoch, as the paper reports) and
-``policy_final.pt`` (the last epoch). Each is a dict: ``config`` (TrainConfig as a dict),
+``policy_final.pt`` (the last epoch); ``rl train --keep-every K`` also keeps every K-th epoch's
+weights as ``checkpoints/policy_epochNNN.pt`` (``which="epochN"``), for a pick on validation
+episodes (``goalrl.agents.evaluate.pick_checkpoint``). Each is a dict: ``config`` (TrainConfig as a dict),
 ``grid_shape``, ``n_actions``, ``state_dict`` (of the ``QValueActor``) and ``epoch``: tensors and
 plain values only, read back with ``weights_only=True`` (``goalrl.core.checkpoints``), so a planted
 pickle is refused (``CheckpointError``, one line naming the file) and nothing in it runs.
@@ -12,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +27,27 @@ from goalrl.core.checkpoints import CheckpointError, load_checkpoint, plain, req
 from goalrl.core.io import naming
 
 CHECKPOINTS = {"best": "policy_best.pt", "final": "policy_final.pt"}
+KEPT = "checkpoints"  # the run folder's folder of --keep-every's checkpoints
+_EPOCH = re.compile(r"epoch(\d+)")
+
+
+def checkpoint_path(run_dir: str | Path, which: str) -> Path:
+    """The file of ``run_dir``'s ``which`` checkpoint: ``best``, ``final`` or ``epochN`` (epoch N,
+    0-based, kept by ``--keep-every``); ValueError for another name."""
+    if which in CHECKPOINTS:
+        return Path(run_dir) / CHECKPOINTS[which]
+    match = _EPOCH.fullmatch(which)
+    if match is None:
+        raise ValueError(f"unknown checkpoint {which!r}; choose best, final or epochN (kept by "
+                         f"--keep-every)")
+    return Path(run_dir) / KEPT / f"policy_epoch{int(match[1]):03d}.pt"
+
+
+def kept_checkpoints(run_dir: str | Path) -> list[str]:
+    """The ``epochN`` names of the checkpoints ``--keep-every`` kept in ``run_dir``, by epoch."""
+    epochs = [int(m[1]) for f in (Path(run_dir) / KEPT).glob("policy_epoch*.pt")
+              if (m := re.fullmatch(r"policy_epoch(\d+)\.pt", f.name))]
+    return [f"epoch{e}" for e in sorted(epochs)]
 
 
 def save_checkpoint(
@@ -76,7 +100,7 @@ def load_policy(run_dir: str | Path, which: str = "best") -> QValueActor:
 
     ``td`` needs ``observation`` (and ``desired_goal`` for GDQN) as grids ``[*B, H, W]``; the actor
     also writes ``action_value`` ``[*B, A]`` and ``chosen_action_value`` ``[*B, 1]``.
-    ``which``: ``"best"`` (best test epoch) or ``"final"``.
+    ``which``: ``"best"`` (best test epoch), ``"final"`` or a kept ``"epochN"``.
     """
     path, payload = read_checkpoint(run_dir, which)
     cfg = payload["config"]
@@ -101,9 +125,7 @@ def read_checkpoint(run_dir: str | Path, which: str = "best") -> tuple[Path, dic
     ValueError for an unknown ``which``, FileNotFoundError for a missing file, CheckpointError
     for a file that is not a checkpoint of ``rl train`` (nothing in it runs).
     """
-    if which not in CHECKPOINTS:
-        raise ValueError(f"unknown checkpoint {which!r}; choose best or final")
-    path = Path(run_dir) / CHECKPOINTS[which]
+    path = checkpoint_path(run_dir, which)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
     payload = load_checkpoint(path, ("config", "grid_shape", "n_actions", "state_dict"))

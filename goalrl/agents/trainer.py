@@ -39,7 +39,7 @@ from goalrl.agents.gdqn import GDQNLoss, make_target_updater
 from goalrl.agents.her import make_her_buffer
 from goalrl.agents.lean import LeanSteps
 from goalrl.agents.networks import make_qvalue_actor
-from goalrl.agents.policy import CHECKPOINTS, save_checkpoint, write_payload
+from goalrl.agents.policy import CHECKPOINTS, checkpoint_path, save_checkpoint, write_payload
 from goalrl.agents.registry import AGENTS
 from goalrl.agents.resume import (
     Clock,
@@ -215,7 +215,7 @@ def judge_final(cfg: TrainConfig, env: EnvBase, actor: QValueActor) -> dict[str,
 
 def train(
     cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True, resume: bool = False,
-    fingerprint: bool = False,
+    fingerprint: bool = False, keep_every: int = 0,
 ) -> dict[str, Any]:
     """Run one training run; write ``out_dir``/results.json, checkpoints, curve; return results.
 
@@ -240,7 +240,7 @@ def train(
         shape, n_actions, use_goal=AGENTS.get(cfg.agent).use_goal, arch=cfg.arch, hidden=cfg.hidden  # type: ignore[arg-type]
     ).to(device)
     history = _run_epochs(cfg, env, test_env, actor, out, shape, n_actions, progress, logger,
-                          state=state, clock=clock)
+                          state=state, clock=clock, keep_every=keep_every)
     if logger is not None:  # TensorBoard: flush and close the event file; W&B: finish the run
         logger.close()
     wall, cpu = clock.wall(), clock.cpu()
@@ -272,7 +272,7 @@ def params_sha256(module: torch.nn.Module) -> str:
 def _run_epochs(
     cfg: TrainConfig, env: EnvBase, test_env: EnvBase, actor: QValueActor, out: Path,
     shape: tuple[int, int], n_actions: int, progress: bool, logger: Any = None, *,
-    state: dict[str, Any] | None = None, clock: Clock | None = None,
+    state: dict[str, Any] | None = None, clock: Clock | None = None, keep_every: int = 0,
 ) -> list[dict[str, Any]]:
     """The epoch loop: collect + learn, test after every ``epoch_steps`` env steps.
 
@@ -320,6 +320,8 @@ def _run_epochs(
                 save_checkpoint(out / CHECKPOINTS["best"], actor, epoch=len(history) - 1, **save)
                 best = {"epoch": len(history) - 1,
                         "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()}}
+            if keep_every and len(history) % keep_every == 0:
+                _keep(out, actor, len(history) - 1, save)
         if len(history) > tested:  # no pending losses: they were reset with the epoch
             code = code or code_record(cells=False)
             write_payload(resume_path(out), capture(
@@ -330,6 +332,13 @@ def _run_epochs(
     collector.shutdown()
     save_checkpoint(out / CHECKPOINTS["final"], actor, epoch=len(history) - 1, **save)
     return history
+
+
+def _keep(out: Path, actor: QValueActor, epoch: int, save: dict[str, Any]) -> None:
+    """Keep ``epoch``'s weights in ``out``/checkpoints (``rl train --keep-every``)."""
+    path = checkpoint_path(out, f"epoch{epoch}")
+    path.parent.mkdir(exist_ok=True)
+    save_checkpoint(path, actor, epoch=epoch, **save)
 
 
 def _restore(

@@ -18,7 +18,7 @@ RESULTS_NAME = "results.json"  # what goalrl.agents.trainer.train writes last
 # what rl train writes into --out (--overwrite removes these and nothing else): the trainer's files,
 # its resume state, the metrics of the csv / tensorboard logger and wandb's folder
 RL_OWNED = (RESULTS_NAME, "policy_best.pt", "policy_final.pt", "learning_curve.png", "resume.pt",
-            "metrics", "wandb")
+            "metrics", "wandb", "checkpoints")
 
 RL_SUBPARSERS: dict[str, Any] = {}  # the ``rl`` sub-subparsers, for modules adding ``rl <cmd>``
 
@@ -66,6 +66,9 @@ def _add_train(rl_sub: Any) -> None:
                    help="alias of --max-episode-steps (truncate episodes after this many steps)")
     p.add_argument("--frames-per-batch", type=int, default=None,
                    help="env steps per collector iteration, a multiple of n_envs (default: 4 * n_envs)")
+    p.add_argument("--keep-every", type=int, default=0, metavar="K",
+                   help="also keep every K-th test epoch's weights in OUT/checkpoints, for "
+                        "`goalrl rl pick` (ours; default 0: best and final only)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_run_folder_flags(p, resume_help=(
         "--out holds a run: reuse it when finished with this same config; when it was killed, go "
@@ -85,6 +88,8 @@ def train_command(args: argparse.Namespace) -> int:
 
     cfg = config_from_args(TrainConfig, args, frames_per_batch=args.frames_per_batch or 4 * args.n_envs)
     cfg.validate()
+    if args.keep_every < 0:
+        raise ValueError(f"--keep-every must be >= 0 (0: best and final only), got {args.keep_every}")
     with run_folder(args.out, args, "rl train", RL_OWNED) as how:
         resume = how == RESUME
         if resume:
@@ -96,7 +101,9 @@ def train_command(args: argparse.Namespace) -> int:
                 raise finished_elsewise(args.out)
         set_threads()
         # an unfinished run goes on from its last finished test epoch (goalrl.agents.resume)
-        _print_results(train(cfg, args.out, progress=not args.no_progress, resume=resume), args.out)
+        res = train(cfg, args.out, progress=not args.no_progress, resume=resume,
+                    keep_every=args.keep_every)
+        _print_results(res, args.out)
     return 0
 
 
