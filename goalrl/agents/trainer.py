@@ -224,7 +224,12 @@ def train(
     none. The results equal those of a run that was never interrupted (bit for bit on the CPU).
     ``fingerprint`` (a ``--fingerprint`` replay, in-process: the recipe's own record names the
     code): no code record in results.json and no learning-curve figure, the same numbers.
+    ``keep_every`` K > 0: also keep the weights of every K-th test epoch (0-based epochs K - 1,
+    2K - 1, ...) as ``out_dir``/checkpoints/policy_epochNNN.pt, for a pick on validation episodes
+    (``goalrl.agents.pick``); training is the same either way.
     """
+    if keep_every < 0:
+        raise ValueError(f"keep_every must be >= 0 (0: keep no epoch checkpoints), got {keep_every}")
     cfg = cfg.resolved()
     plain_torchrl_logs()  # no colour codes in logs that are no terminal
     out = Path(out_dir)

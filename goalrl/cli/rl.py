@@ -1,5 +1,6 @@
 """CLI: ``goalrl rl train`` (GDQN / DQN training run), ``goalrl rl eval RUN`` (a checkpoint on fresh
-episodes) and ``goalrl replay FILE.rrd``."""
+episodes), ``goalrl rl pick RUN`` (a checkpoint picked on validation episodes, then tested) and
+``goalrl replay FILE.rrd``."""
 
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ def register(subparsers: Any) -> None:
     RL_SUBPARSERS["rl"] = rl_sub
     _add_train(rl_sub)
     _add_eval(rl_sub)
+    _add_pick(rl_sub)
     replay = subparsers.add_parser("replay", help="open (or summarize) a rerun recording")
     replay.add_argument("file", help="a .rrd file written by --record")
     replay.add_argument("--print", action="store_true", help="summarize even where a display exists")
@@ -119,8 +121,9 @@ def _add_eval(rl_sub: Any) -> None:
                           "of its env (stacking; navigation under a time limit of 4 x (H + W) "
                           "steps, a time-out a failure)")
     p.add_argument("run", help="run folder of goalrl rl train (policy_best.pt / policy_final.pt)")
-    p.add_argument("--checkpoint", choices=("best", "final"), default="best",
-                   help="best test epoch (the paper's) or the last epoch")
+    p.add_argument("--checkpoint", default="best", metavar="{best,final,epochN}",
+                   help="best test epoch (the paper's), the last epoch, or an epoch kept by "
+                        "--keep-every")
     p.add_argument("--episodes", type=int, default=300,
                    help=f"envs, one episode each, rolled as one batch (at most {MAX_EPISODES}: "
                         "about 4 KB each)")
@@ -167,14 +170,90 @@ def eval_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_json_path(path: str) -> None:
-    """ValueError naming ``--json`` for a folder or a file in a missing folder."""
+def _add_pick(rl_sub: Any) -> None:
+    from goalrl.agents.evaluate import DEFAULT_SEED, MAX_EPISODES, SPLIT_BY, SPLITS
+    from goalrl.agents.pick import VALIDATION_SEED
+
+    p = rl_sub.add_parser("pick", help="roll every checkpoint of a run (best, final, --keep-every's) "
+                          "on validation episodes, pick the highest SR and test it on fresh ones (ours)")
+    p.add_argument("run", help="run folder of goalrl rl train")
+    p.add_argument("--episodes", type=int, default=500, help="validation episodes per checkpoint")
+    p.add_argument("--seed", type=int, default=VALIDATION_SEED, help="seed of the validation episodes")
+    p.add_argument("--test-episodes", type=int, default=2000,
+                   help=f"fresh episodes the pick is tested on (0: none; at most {MAX_EPISODES})")
+    p.add_argument("--test-seed", type=int, default=DEFAULT_SEED,
+                   help="seed of the test episodes (rl eval's; not the validation seed)")
+    p.add_argument("--split", choices=SPLITS, default=None,
+                   help="stacking-unseen: the structures to pick on (train in a held-out study)")
+    p.add_argument("--test-split", choices=SPLITS, default=None,
+                   help="stacking-unseen: the structures the pick is tested on (default: --split)")
+    p.add_argument("--split-by", choices=SPLIT_BY, default=None,
+                   help="stacking-unseen: what its split hashes (default: the run's)")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="also draw the validation SR per checkpoint against its epoch")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=pick_command)
+
+
+def pick_command(args: argparse.Namespace) -> int:
+    """Handler of ``goalrl rl pick``: each checkpoint's validation SR, the pick and its test SR."""
+    import json
+
+    from goalrl.agents.evaluate import MAX_EPISODES
+    from goalrl.agents.pick import evaluate_pick, pick_checkpoint
+    from goalrl.core.io import atomic_write_text
+    from goalrl.core.threads import set_threads
+
+    for flag, n, low in (("--episodes", args.episodes, 1), ("--test-episodes", args.test_episodes, 0)):
+        if not low <= n <= MAX_EPISODES:
+            raise ValueError(f"{flag} must be in [{low}, {MAX_EPISODES}], got {n}")
+    if args.test_episodes and args.test_seed == args.seed:
+        raise ValueError(f"--test-seed {args.test_seed} is the validation --seed: the pick's own "
+                         f"episodes would be its test; choose another")
+    for path in (args.json, args.plot):
+        if path:
+            _check_json_path(path, "--json" if path == args.json else "--plot")
+    set_threads()
+    pick = pick_checkpoint(args.run, episodes=args.episodes, seed=args.seed, split=args.split,
+                           split_by=args.split_by, progress=not args.no_progress)
+    rates = pick.rates()
+    print(f"validation SR over {args.episodes} episodes (seed {args.seed}), {len(rates)} checkpoints: "
+          + ", ".join(f"{n} {rates[n]:.3f}" for n in rates if n in ("best", "final"))
+          + f"; picked {pick.picked} {rates[pick.picked]:.3f} (a maximum: optimistic)")
+    test = None
+    if args.test_episodes:
+        split = args.test_split or args.split
+        test = evaluate_pick(args.run, pick, episodes=args.test_episodes, seed=args.test_seed,
+                             split=split, split_by=args.split_by)
+        print(f"test SR of {pick.picked} over {args.test_episodes} fresh episodes (seed "
+              f"{args.test_seed}): {test.success_rate:.3f} +- {test.standard_error:.3f}: "
+              + ", ".join(f"{k} {v}" for k, v in test.counts().items()))
+    if args.plot:
+        from goalrl.agents.pick import plot_pick
+
+        print(f"wrote {plot_pick(args.run, pick, test, args.plot)}")
+    if args.json:
+        payload = {"run": args.run, "validation": {"episodes": args.episodes, "seed": args.seed,
+                                                   "split": args.split, "success_rate": rates},
+                   "picked": pick.picked, "split_by": args.split_by,
+                   "test": None if test is None else {
+                       "episodes": args.test_episodes, "seed": args.test_seed,
+                       "split": args.test_split or args.split, "success_rate": test.success_rate,
+                       "standard_error": test.standard_error, "counts": test.counts()}}
+        atomic_write_text(Path(args.json), json.dumps(payload, indent=2) + "\n")
+    return 0
+
+
+def _check_json_path(path: str, flag: str = "--json") -> None:
+    """ValueError naming ``flag`` for a folder or a file in a missing folder."""
     file = Path(path)
     parent = file.parent if str(file.parent) else Path(".")
     if file.is_dir():
-        raise ValueError(f"--json {path} is a folder; give a FILE.json")
+        kind = "FILE.png" if flag == "--plot" else "FILE.json"
+        raise ValueError(f"{flag} {path} is a folder; give a {kind}")
     if not parent.is_dir():
-        raise ValueError(f"--json {path}: folder {parent} does not exist")
+        raise ValueError(f"{flag} {path}: folder {parent} does not exist")
 
 
 def _print_results(res: dict[str, Any], out: str, reused: bool = False) -> None:
