@@ -282,11 +282,12 @@ def record(path: Path, robot: dict[int, list[RobotEpisode]]) -> None:
 
 def policy_note(blocks: int, run: str, given: bool) -> str:
     """Where the ``blocks``-block policy comes from: the run given with ``--run-N`` or trained
-    here, and what its results.json says it is (agent, reward, Q network, steps)."""
+    here, and what its results.json says it is (agent, reward, Q network, target, steps)."""
     path = Path(run) / "results.json"
     cfg = (json.loads(path.read_text()).get("config") or {}) if path.is_file() else {}
+    target = ", Double DQN target (ours)" if cfg.get("double_dqn") else ""
     what = (f": {str(cfg.get('agent')).upper()} with the {cfg.get('reward')} reward, a Q network "
-            f"of 2 x {cfg.get('hidden')} hidden units, {cfg.get('steps')} training steps"
+            f"of 2 x {cfg.get('hidden')} hidden units{target}, {cfg.get('steps')} training steps"
             if cfg else "")
     source = (f"the run given with --run-{blocks}" if given
               else "the run this recipe trains (reused once finished)")

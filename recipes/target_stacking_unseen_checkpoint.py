@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from goalrl.agents.evaluate import Evaluation, evaluate_checkpoint
+from goalrl.agents.pick import VALIDATION_SEED  # train-split episodes that pick the checkpoint
 from goalrl.core.results import Row
 from goalrl.experiments.recipe_args import parse_recipe
 from goalrl.experiments.runs import write_sweep
@@ -45,7 +46,6 @@ from goalrl.experiments.unseen import (
 
 NAME = "target_stacking_unseen_checkpoint"
 ARCH = "target_stacking_unseen_arch"  # the recipe whose cells (and runs) are tested here
-VALIDATION_SEED = 20_000  # train-split episodes that pick the checkpoint (EVAL_SEED's are reported)
 
 
 @dataclass

@@ -130,3 +130,15 @@ def test_collapse_in_the_env_falls_on_baxter_too():
     d = first_disturbance(ep)
     assert d is not None and d.moved_block == 1 and d.displacement > ep.tau
     assert ep.settle[0] < ep.tau < ep.settle[1]  # the base stays, the overhanging block falls
+
+
+def test_policy_note_names_what_the_given_run_is(load_recipe, tmp_path: Path) -> None:
+    recipe = load_recipe("baxter_target_stacking")
+    config = {"agent": "gdqn", "reward": "placement", "hidden": 256, "steps": 2_000_000}
+    (tmp_path / "results.json").write_text(json.dumps({"config": {**config, "double_dqn": True}}))
+    assert recipe.policy_note(4, str(tmp_path), given=True) == (
+        f"4 blocks: the policy of the run given with --run-4 ({tmp_path}: GDQN with the placement "
+        "reward, a Q network of 2 x 256 hidden units, Double DQN target (ours), 2000000 training "
+        "steps).")
+    (tmp_path / "results.json").write_text(json.dumps({"config": config}))
+    assert "hidden units, 2000000 training steps" in recipe.policy_note(4, str(tmp_path), given=True)
