@@ -173,10 +173,12 @@ def pair_rows(args: argparse.Namespace, envs: list[int], net: str,
     """Ours (lean, and old with ``--old-learner``) at each env count and SB3 at one update rate
     ``(our updates, batch, SB3's train_freq, SB3's gradient_steps)``: the rows and the pairs."""
     updates, batch, sb3_freq, sb3_steps = rate
-    run = dict(updates=updates, batch=batch, net=net)
-    ours = [bench_gdqn(args.steps, args.blocks, envs=n, **run) for n in envs]  # type: ignore[arg-type]
-    old = [bench_gdqn(args.steps, args.blocks, envs=n, old_learner=True, **run)  # type: ignore[arg-type]
-           for n in envs] if args.old_learner else []
+    def gdqn(n: int, old_learner: bool = False) -> dict:
+        return bench_gdqn(args.steps, args.blocks, envs=n, updates=updates, batch=batch, net=net,
+                          old_learner=old_learner)
+
+    ours = [gdqn(n) for n in envs]
+    old = [gdqn(n, old_learner=True) for n in envs] if args.old_learner else []
     for o, b in zip(ours, old, strict=False):  # the lean learner changes no bit
         assert o["params_sha256"] == b["params_sha256"], (o["name"], b["name"])
     sb3 = bench_sb3(args.steps, args.blocks, train_freq=sb3_freq, gradient_steps=sb3_steps,
