@@ -11,7 +11,15 @@ import torch
 
 from goalrl.agents.config import TrainConfig
 from goalrl.agents.evaluate import evaluate_checkpoint
-from goalrl.agents.pick import VALIDATION_SEED, evaluate_pick, pick_checkpoint, run_checkpoints
+from goalrl.agents.pick import (
+    VALIDATION_SEED,
+    QEnsemble,
+    checkpoint_epochs,
+    evaluate_ensemble,
+    evaluate_pick,
+    pick_checkpoint,
+    run_checkpoints,
+)
 from goalrl.agents.policy import checkpoint_path, kept_checkpoints, load_policy, read_checkpoint
 from goalrl.agents.trainer import params_sha256, train
 from goalrl.cli import main
@@ -72,7 +80,8 @@ def test_a_folder_without_checkpoints_is_refused(tmp_path: Path) -> None:
 def test_rl_pick_prints_writes_and_refuses(kept_run: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "pick.json"
     assert main(["rl", "pick", str(kept_run), "--episodes", "20", "--test-episodes", "30",
-                 "--json", str(out), "--plot", str(tmp_path / "pick.png"), "--no-progress"]) == 0
+                 "--json", str(out), "--plot", str(tmp_path / "pick.png"), "--no-progress",
+                 "--ensemble", "2"]) == 0
     text = capsys.readouterr().out
     payload = json.loads(out.read_text())
     assert set(payload["validation"]["success_rate"]) == {"best", "final", "epoch1", "epoch3"}
@@ -80,6 +89,10 @@ def test_rl_pick_prints_writes_and_refuses(kept_run: Path, tmp_path: Path, capsy
     assert payload["test"]["counts"] == evaluate_checkpoint(
         kept_run, which=payload["picked"], episodes=30).counts()
     assert (tmp_path / "pick.png").read_bytes()[:4] == b"\x89PNG"
+    members = payload["ensemble"]["members"]
+    assert len(members) == 2 and f"ensemble of 2 ({', '.join(members)})" in text
+    assert payload["ensemble"]["test"]["counts"] == evaluate_ensemble(
+        kept_run, members, episodes=30).counts()
     assert main(["rl", "pick", str(kept_run), "--test-seed", "20000"]) == 2
     assert "--test-seed 20000 is the validation --seed" in capsys.readouterr().err
     assert main(["rl", "eval", str(kept_run), "--checkpoint", "epoch3", "--episodes", "5"]) == 0
@@ -91,3 +104,30 @@ def test_rl_train_refuses_a_negative_keep_every(tmp_path: Path, capsys) -> None:
                  str(tmp_path / "run")]) == 2
     assert "--keep-every must be >= 0 (0: best and final only), got -1" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_an_ensemble_of_one_acts_as_its_checkpoint(kept_run: Path) -> None:
+    assert evaluate_ensemble(kept_run, ["epoch1"], episodes=30, seed=5) == evaluate_checkpoint(
+        kept_run, which="epoch1", episodes=30, seed=5)
+    with pytest.raises(ValueError, match="an ensemble needs at least one actor"):
+        QEnsemble([])
+
+
+def test_the_ensemble_acts_on_the_mean_q_values(kept_run: Path) -> None:
+    from goalrl.envs import make_env
+
+    actors = [load_policy(kept_run, n) for n in ("epoch1", "epoch3")]
+    td = make_env("stacking", n_blocks=2, batch_size=[16], seed=4).reset()
+    mean = (actors[0](td.clone()).get("action_value") + actors[1](td.clone()).get("action_value")) / 2
+    out = QEnsemble(actors)(td.clone())
+    assert torch.allclose(out.get("action_value"), mean)
+    assert torch.equal(out.get("action"), mean.argmax(-1))
+
+
+def test_top_keeps_one_checkpoint_per_epoch(kept_run: Path) -> None:
+    pick = pick_checkpoint(kept_run, episodes=40)
+    epochs = checkpoint_epochs(kept_run, pick.validation)
+    assert epochs["final"] == epochs["epoch3"] == 3
+    top = pick.top(4, epochs)
+    assert len({epochs[n] for n in top}) == len(top) == len(set(epochs.values()))
+    assert top[0] == pick.picked

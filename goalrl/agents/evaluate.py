@@ -116,25 +116,38 @@ def eval_config(cfg: Any, split: str | None, split_by: str | None = None) -> Any
     return dataclasses.replace(cfg, extra={**cfg.extra, **given})
 
 
+def check_episodes(episodes: int) -> None:
+    """ValueError unless 1 <= ``episodes`` <= ``MAX_EPISODES``."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
+                         f"batch), got {episodes}")
+
+
 def evaluate_checkpoint(run: str | Path, *, which: str = "best", episodes: int = 300,
                         seed: int = DEFAULT_SEED, split: str | None = None,
                         guard: bool = False, split_by: str | None = None) -> Evaluation:
     """Roll ``run``'s ``which`` checkpoint greedily over the first episode of ``episodes`` envs."""
     from goalrl.agents.loop_guard import LoopGuard
     from goalrl.agents.policy import load_policy
+
+    check_episodes(episodes)  # before the checkpoint is read
+    policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
+    cfg = eval_config(checkpoint_config(run, which), split, split_by)
+    return evaluate_policy(LoopGuard(policy) if guard else policy, cfg, episodes=episodes, seed=seed)
+
+
+def evaluate_policy(policy: Any, cfg: Any, *, episodes: int, seed: int) -> Evaluation:
+    """Roll ``policy`` (``policy(td)`` writes ``action``) greedily over the first episode of
+    ``episodes`` envs of ``cfg``'s env (an ``eval_config``), seeded by ``seed``."""
     from goalrl.envs.registry import make_env_from_config
     from goalrl.envs.rollouts import NAVIGATION_OUTCOMES, first_outcomes
 
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
-    if episodes > MAX_EPISODES:
-        raise ValueError(f"episodes must be <= {MAX_EPISODES} (one env each, rolled as one "
-                         f"batch), got {episodes}")
-    policy = load_policy(run, which)  # ValueError / FileNotFoundError for a bad which or run
-    cfg = eval_config(checkpoint_config(run, which), split, split_by)
+    check_episodes(episodes)
     env = make_env_from_config(cfg, batch_size=[episodes], seed=seed)
     names = NAVIGATION_OUTCOMES if cfg.env in NAVIGATION_ENVS else None
     try:
-        return Evaluation(first_outcomes(LoopGuard(policy) if guard else policy, env), names)
+        return Evaluation(first_outcomes(policy, env), names)
     finally:
         env.close()

@@ -8,7 +8,10 @@ validation episodes (seed ``VALIDATION_SEED``) and picks the highest SR (ties: t
 final, then by epoch). ``evaluate_pick`` rolls the pick over fresh episodes of the evaluation seed
 (``DEFAULT_SEED``), which took no part in the choice: its SR is what the picked policy builds.
 The validation maximum itself is not (it carries the pick's own optimism), so it is never
-reported as a result. ``goalrl rl pick RUN`` does both.
+reported as a result. ``QEnsemble`` acts greedily on the mean Q values of several checkpoints of
+one run (``evaluate_ensemble``; ``rl pick --ensemble K`` takes the K best on validation, distinct
+epochs): one more policy whose members were chosen on validation episodes only. ``goalrl rl pick
+RUN`` does all of it.
 
     pick = pick_checkpoint("runs/x", episodes=500)
     pick.picked, pick.validation["final"].success_rate        # 'epoch87', 0.882
@@ -21,6 +24,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import torch
+from tensordict import TensorDictBase
 
 from goalrl.agents.evaluate import DEFAULT_SEED, Evaluation, evaluate_checkpoint
 
@@ -40,6 +46,31 @@ class Pick:
     def rates(self) -> dict[str, float]:
         """Validation SR per checkpoint, in the order they were rolled."""
         return {name: ev.success_rate for name, ev in self.validation.items()}
+
+    def top(self, k: int, epochs: dict[str, int]) -> list[str]:
+        """The ``k`` checkpoints of highest validation SR, one per training epoch (``epochs``:
+        each name's; best and final hold an epoch a kept checkpoint may hold too), ties in order."""
+        ranked = sorted(self.rates().items(), key=lambda item: -item[1])  # stable: ties in order
+        chosen: dict[int, str] = {}
+        for name, _ in ranked:
+            chosen.setdefault(epochs[name], name)
+        return list(chosen.values())[:k]
+
+
+class QEnsemble:
+    """``policy(td)`` greedy on the mean of several Q actors' ``action_value`` (one run's
+    checkpoints: the same network, inputs and actions); writes ``action_value`` and ``action``."""
+
+    def __init__(self, actors: Iterable[Any]) -> None:
+        self.actors = list(actors)
+        if not self.actors:
+            raise ValueError("an ensemble needs at least one actor")
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        values = torch.stack([actor(td.clone()).get("action_value") for actor in self.actors]).mean(0)
+        td.set("action_value", values)
+        td.set("action", values.argmax(-1))
+        return td
 
 
 def run_checkpoints(run: str | Path) -> list[str]:
@@ -77,6 +108,19 @@ def evaluate_pick(run: str | Path, pick: Pick, *, episodes: int = 2000, seed: in
                          f"would be its test; choose another")
     return evaluate_checkpoint(run, which=pick.picked, episodes=episodes, seed=seed, split=split,
                                split_by=split_by)
+
+
+def evaluate_ensemble(run: str | Path, names: Iterable[str], *, episodes: int = 2000,
+                      seed: int = DEFAULT_SEED, split: str | None = None,
+                      split_by: str | None = None) -> Evaluation:
+    """Roll the ``QEnsemble`` of ``run``'s checkpoints ``names`` over ``episodes`` fresh episodes."""
+    from goalrl.agents.evaluate import checkpoint_config, eval_config, evaluate_policy
+    from goalrl.agents.policy import load_policy
+
+    names = list(names)
+    policy = QEnsemble(load_policy(run, name) for name in names)
+    cfg = eval_config(checkpoint_config(run, names[0]), split, split_by)
+    return evaluate_policy(policy, cfg, episodes=episodes, seed=seed)
 
 
 def checkpoint_epochs(run: str | Path, names: Iterable[str]) -> dict[str, int]:

@@ -189,6 +189,9 @@ def _add_pick(rl_sub: Any) -> None:
                    help="stacking-unseen: the structures the pick is tested on (default: --split)")
     p.add_argument("--split-by", choices=SPLIT_BY, default=None,
                    help="stacking-unseen: what its split hashes (default: the run's)")
+    p.add_argument("--ensemble", type=int, default=0, metavar="K",
+                   help="also roll the mean-Q ensemble of the K best checkpoints on validation "
+                        "(distinct epochs) on the validation and test episodes (ours; default 0: none)")
     p.add_argument("--plot", metavar="FILE.png", default=None,
                    help="also draw the validation SR per checkpoint against its epoch")
     p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE")
@@ -200,20 +203,11 @@ def pick_command(args: argparse.Namespace) -> int:
     """Handler of ``goalrl rl pick``: each checkpoint's validation SR, the pick and its test SR."""
     import json
 
-    from goalrl.agents.evaluate import MAX_EPISODES
     from goalrl.agents.pick import evaluate_pick, pick_checkpoint
     from goalrl.core.io import atomic_write_text
     from goalrl.core.threads import set_threads
 
-    for flag, n, low in (("--episodes", args.episodes, 1), ("--test-episodes", args.test_episodes, 0)):
-        if not low <= n <= MAX_EPISODES:
-            raise ValueError(f"{flag} must be in [{low}, {MAX_EPISODES}], got {n}")
-    if args.test_episodes and args.test_seed == args.seed:
-        raise ValueError(f"--test-seed {args.test_seed} is the validation --seed: the pick's own "
-                         f"episodes would be its test; choose another")
-    for path in (args.json, args.plot):
-        if path:
-            _check_json_path(path, "--json" if path == args.json else "--plot")
+    _check_pick_args(args)  # before any rollout
     set_threads()
     pick = pick_checkpoint(args.run, episodes=args.episodes, seed=args.seed, split=args.split,
                            split_by=args.split_by, progress=not args.no_progress)
@@ -221,28 +215,78 @@ def pick_command(args: argparse.Namespace) -> int:
     print(f"validation SR over {args.episodes} episodes (seed {args.seed}), {len(rates)} checkpoints: "
           + ", ".join(f"{n} {rates[n]:.3f}" for n in rates if n in ("best", "final"))
           + f"; picked {pick.picked} {rates[pick.picked]:.3f} (a maximum: optimistic)")
+    payload: dict[str, Any] = {
+        "run": args.run, "picked": pick.picked, "split_by": args.split_by,
+        "validation": {"episodes": args.episodes, "seed": args.seed, "split": args.split,
+                       "success_rate": rates},
+        "test": None, "ensemble": None}
     test = None
     if args.test_episodes:
-        split = args.test_split or args.split
         test = evaluate_pick(args.run, pick, episodes=args.test_episodes, seed=args.test_seed,
-                             split=split, split_by=args.split_by)
+                             split=args.test_split or args.split, split_by=args.split_by)
         print(f"test SR of {pick.picked} over {args.test_episodes} fresh episodes (seed "
-              f"{args.test_seed}): {test.success_rate:.3f} +- {test.standard_error:.3f}: "
-              + ", ".join(f"{k} {v}" for k, v in test.counts().items()))
+              f"{args.test_seed}): {_outcome_text(test)}")
+        payload["test"] = {"episodes": args.test_episodes, "seed": args.test_seed,
+                           "split": args.test_split or args.split, **_outcome_json(test)}
+    if args.ensemble:
+        payload["ensemble"] = _pick_ensemble(args, pick)
     if args.plot:
         from goalrl.agents.pick import plot_pick
 
         print(f"wrote {plot_pick(args.run, pick, test, args.plot)}")
     if args.json:
-        payload = {"run": args.run, "validation": {"episodes": args.episodes, "seed": args.seed,
-                                                   "split": args.split, "success_rate": rates},
-                   "picked": pick.picked, "split_by": args.split_by,
-                   "test": None if test is None else {
-                       "episodes": args.test_episodes, "seed": args.test_seed,
-                       "split": args.test_split or args.split, "success_rate": test.success_rate,
-                       "standard_error": test.standard_error, "counts": test.counts()}}
         atomic_write_text(Path(args.json), json.dumps(payload, indent=2) + "\n")
     return 0
+
+
+def _check_pick_args(args: argparse.Namespace) -> None:
+    """ValueError naming the flag for a bad count, a test seed that is the validation seed, or
+    an output path in no folder."""
+    from goalrl.agents.evaluate import MAX_EPISODES
+
+    if args.ensemble < 0:
+        raise ValueError(f"--ensemble must be >= 0 (0: none), got {args.ensemble}")
+    for flag, n, low in (("--episodes", args.episodes, 1), ("--test-episodes", args.test_episodes, 0)):
+        if not low <= n <= MAX_EPISODES:
+            raise ValueError(f"{flag} must be in [{low}, {MAX_EPISODES}], got {n}")
+    if args.test_episodes and args.test_seed == args.seed:
+        raise ValueError(f"--test-seed {args.test_seed} is the validation --seed: the pick's own "
+                         f"episodes would be its test; choose another")
+    for flag, path in (("--json", args.json), ("--plot", args.plot)):
+        if path:
+            _check_json_path(path, flag)
+
+
+def _pick_ensemble(args: argparse.Namespace, pick: Any) -> dict[str, Any]:
+    """``rl pick --ensemble K``: the mean-Q ensemble of the K best checkpoints on validation,
+    rolled on the validation episodes and (with --test-episodes) the test ones; printed and
+    returned for the JSON."""
+    from goalrl.agents.pick import checkpoint_epochs, evaluate_ensemble
+
+    members = pick.top(args.ensemble, checkpoint_epochs(args.run, pick.validation))
+    val = evaluate_ensemble(args.run, members, episodes=args.episodes, seed=args.seed,
+                            split=args.split, split_by=args.split_by)
+    out: dict[str, Any] = {"members": members, "validation_success_rate": val.success_rate,
+                           "test": None}
+    line = f"ensemble of {len(members)} ({', '.join(members)}): validation SR {val.success_rate:.3f}"
+    if args.test_episodes:
+        test = evaluate_ensemble(args.run, members, episodes=args.test_episodes,
+                                 seed=args.test_seed, split=args.test_split or args.split,
+                                 split_by=args.split_by)
+        out["test"] = _outcome_json(test)
+        line += f"; test SR {_outcome_text(test)}"
+    print(line)
+    return out
+
+
+def _outcome_text(ev: Any) -> str:
+    return (f"{ev.success_rate:.3f} +- {ev.standard_error:.3f}: "
+            + ", ".join(f"{k} {v}" for k, v in ev.counts().items()))
+
+
+def _outcome_json(ev: Any) -> dict[str, Any]:
+    return {"success_rate": ev.success_rate, "standard_error": ev.standard_error,
+            "counts": ev.counts()}
 
 
 def _check_json_path(path: str, flag: str = "--json") -> None:
