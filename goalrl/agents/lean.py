@@ -192,9 +192,10 @@ class LeanSteps:
     def _next_q(self, nx: Tensor, start: int, k: int, batch_size: int) -> list[Tensor]:
         """The target network's Q values of minibatch ``start`` and, for an MLP, of those after
         it up to the step whose target update changes the network (a hard copy; a soft update
-        changes it every step), in one forward over their rows. A row's output takes the same bits whatever rows the
-        matrix product has beside it (measured for MKL's and oneDNN's CPU kernels at these
-        shapes; ``tests/test_agents_lean.py`` checks the whole against ``Learner.update``)."""
+        changes it every step), in one forward over their rows. A row's output takes the same
+        bits whatever rows the matrix product has beside it (measured for MKL's and oneDNN's CPU
+        kernels at these shapes; ``tests/test_agents_lean.py`` checks the whole against
+        ``Learner.update``)."""
         n = _unchanged_target_steps(self.learner.updater, k - start) if self.target_rows else 1
         with torch.no_grad():
             rows = nx[start * batch_size:(start + n) * batch_size].to(torch.float32)
