@@ -275,25 +275,8 @@ class LeanSteps:
                     with torch.no_grad():
                         value = self._loss_and_grads(*batch, next_qs[i], adam.grad_views)
                         adam.step(adam.grad_views, 10.0)
-                    _target_step(learner.updater)
-                    learner.steps += 1
-                    losses.append(value)
-                    continue
-                value = self._loss(*batch, next_qs[i])
-                for p in params:
-                    p.grad = None
-                _backward(value)
-                with torch.no_grad():
-                    grads = [p.grad for p in params if p.grad is not None]
-                    if adam is not None and len(grads) < len(params):  # Adam skips such a one
-                        adam.close(set_grads=False)
-                        adam, flat = None, False
-                    if adam is None:  # Adam's own step (its first sets its state up)
-                        _clip(grads, 10.0)
-                        learner.optim.step()
-                        adam = _FlatAdam.of(learner.optim, params, k) if flat else None
-                    else:
-                        adam.step(grads, 10.0)
+                else:
+                    value, adam, flat = self._autograd_step(batch, next_qs[i], adam, flat, k)
                 _target_step(learner.updater)
                 learner.steps += 1
                 losses.append(value.detach())
@@ -301,6 +284,29 @@ class LeanSteps:
             if adam is not None:
                 adam.close()
         return torch.stack(losses).tolist() if losses else []
+
+    def _autograd_step(self, batch: tuple[Tensor, Tensor, Tensor, Tensor, Tensor], next_q: Tensor,
+                       adam: _FlatAdam | None, flat: bool, k: int,
+                       ) -> tuple[Tensor, _FlatAdam | None, bool]:
+        """One update through autograd (a CNN, or an MLP before Adam has state): the loss, and
+        the flat Adam to go on with (None, and ``flat`` False, once a parameter had no grad)."""
+        learner, params = self.learner, self.params
+        value = self._loss(*batch, next_q)
+        for p in params:
+            p.grad = None
+        _backward(value)
+        with torch.no_grad():
+            grads = [p.grad for p in params if p.grad is not None]
+            if adam is not None and len(grads) < len(params):  # Adam skips such a one
+                adam.close(set_grads=False)
+                adam, flat = None, False
+            if adam is None:  # Adam's own step (its first sets its state up)
+                _clip(grads, 10.0)
+                learner.optim.step()
+                adam = _FlatAdam.of(learner.optim, params, k) if flat else None
+            else:
+                adam.step(grads, 10.0)
+        return value, adam, flat
 
 
 def _by_hand_layers(body: list[Op], params: list[Tensor],
