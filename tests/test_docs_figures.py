@@ -28,11 +28,19 @@ def test_every_referenced_image_exists_and_is_listed() -> None:
 
 
 def test_each_figure_command_parses() -> None:
+    """Each step of a figure's command (steps joined by ``&&``): a script of the repo, or the
+    ``goalrl`` CLI, that exists and takes every flag the step gives it."""
     for command in set(FIGURES.values()):
-        words = shlex.split(command)
-        script, flags = words[1], words[2:]
-        assert (ROOT / script).is_file(), script
-        out = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True,
-                             text=True, timeout=120, check=True).stdout
-        for flag in (w for w in flags if w.startswith("--")):
-            assert flag in out, f"{script} has no {flag}"
+        for step in command.split("&&"):
+            words = shlex.split(step)
+            if words[0].endswith("goalrl"):  # goalrl SUBCOMMAND... [RUN] --flags
+                sub = [w for w in words[1:3] if not w.startswith("-") and "/" not in w]
+                help_cmd, flags, what = [sys.executable, "-m", "goalrl.cli", *sub, "--help"], words[1:], words[0]
+            else:
+                script = words[1]
+                assert (ROOT / script).is_file(), script
+                help_cmd, flags, what = [sys.executable, script, "--help"], words[2:], script
+            out = subprocess.run(help_cmd, cwd=ROOT, capture_output=True, text=True, timeout=120,
+                                 check=True).stdout
+            for flag in (w for w in flags if w.startswith("--")):
+                assert flag in out, f"{what} has no {flag}"
