@@ -42,7 +42,8 @@ def seen(monkeypatch: pytest.MonkeyPatch) -> list[dict[str, Any]]:
     """rl train's trainer replaced: each call records the run folder as the trainer found it."""
     calls: list[dict[str, Any]] = []
 
-    def fake_train(cfg: Any, out: Any, *, progress: bool = True, resume: bool = False) -> dict[str, Any]:
+    def fake_train(cfg: Any, out: Any, *, progress: bool = True, resume: bool = False,
+                   keep_every: int = 0) -> dict[str, Any]:
         out = Path(out)
         calls.append({"listing": _listing(out), "resume": resume,
                       "marker": json.loads((out / MARKER_NAME).read_text())})

@@ -23,12 +23,12 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import torch
-from tensordict import TensorDictBase
+from typing import TYPE_CHECKING, Any
 
 from goalrl.agents.evaluate import DEFAULT_SEED, Evaluation, evaluate_checkpoint
+
+if TYPE_CHECKING:  # torch-free at import: the CLI parser reads VALIDATION_SEED from here
+    from tensordict import TensorDictBase
 
 VALIDATION_SEED = 20_000  # the episodes that pick a checkpoint (DEFAULT_SEED's are reported)
 NAMED = ("best", "final")  # rl train's two checkpoints, first in a tie
@@ -67,6 +67,8 @@ class QEnsemble:
             raise ValueError("an ensemble needs at least one actor")
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        import torch
+
         values = torch.stack([actor(td.clone()).get("action_value") for actor in self.actors]).mean(0)
         td.set("action_value", values)
         td.set("action", values.argmax(-1))

@@ -184,7 +184,8 @@ def _add_pick(rl_sub: Any) -> None:
     p.add_argument("--test-seed", type=int, default=DEFAULT_SEED,
                    help="seed of the test episodes (rl eval's; not the validation seed)")
     p.add_argument("--split", choices=SPLITS, default=None,
-                   help="stacking-unseen: the structures to pick on (train in a held-out study)")
+                   help="stacking-unseen: the structures to pick on, train in a held-out study "
+                        "(default: the run's)")
     p.add_argument("--test-split", choices=SPLITS, default=None,
                    help="stacking-unseen: the structures the pick is tested on (default: --split)")
     p.add_argument("--split-by", choices=SPLIT_BY, default=None,
@@ -193,8 +194,9 @@ def _add_pick(rl_sub: Any) -> None:
                    help="also roll the mean-Q ensemble of the K best checkpoints on validation "
                         "(distinct epochs) on the validation and test episodes (ours; default 0: none)")
     p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help="also draw the validation SR per checkpoint against its epoch")
-    p.add_argument("--json", metavar="FILE", default=None, help="also write the numbers to FILE")
+                   help="also draw the validation SR per checkpoint against its epoch (default: none)")
+    p.add_argument("--json", metavar="FILE", default=None,
+                   help="also write the numbers to FILE (default: print only)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=pick_command)
 
